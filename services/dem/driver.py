@@ -1,0 +1,286 @@
+"""The DEM driver: owns the loop, the chunks, the buffers, the guards and the progress.
+
+The compiled kernel :func:`.integrate.advance` runs a chunk of steps (``RunSettings.chunk_steps``)
+per call; between chunks the driver regrows the contact list on overflow, sets the explicit
+heat cadence, checks the energy guard and asks the caller's ``stop`` test.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from . import integrate as ig
+from .forces import STATUS_LIST_OVERFLOW, STATUS_NOT_FINITE, STATUS_OK, STATUS_OVERLAP
+from .params import Material, ParameterError, RunSettings
+from .state import Particles, Walls
+from .thermal import conductance_sums, explicit_stable_step
+from .neighbors import build_verlet_list, transfer_history
+from .walls import WALL_NAMES
+
+log = logging.getLogger(__name__)
+
+
+class SimulationError(RuntimeError):
+    """The run blew up; the message names the step and the disk."""
+
+
+@dataclass
+class RunReport:
+    """What one :meth:`DemSimulation.run` did."""
+
+    steps: int = 0
+    stopped_early: bool = False
+    rebuilds: int = 0
+    regrows: int = 0
+    wall_time: float = 0.0
+    timings: dict = field(default_factory=dict)
+
+
+class DemSimulation:
+    """A DEM run of disks between four walls (SPEC.md §2).
+
+    Args:
+        particles: the disks (updated in place as the run advances).
+        walls: the walls (updated in place).
+        material: SPEC.md §1 material.
+        settings: numerical settings; ``settings.time_step`` above the critical step
+            (:func:`.integrate.critical_time_step`) is refused with :class:`ParameterError`.
+    """
+
+    def __init__(self, particles: Particles, walls: Walls, material: Material | None = None,
+                 settings: RunSettings | None = None):
+        self.particles = particles
+        self.walls = walls
+        self.material = material or Material()
+        self.settings = settings or RunSettings()
+        n = particles.n
+        if n == 0:
+            raise ParameterError("a DEM run needs at least one disk")
+        self.critical_time_step = ig.critical_time_step(
+            self.material, float(particles.radius.min()), float(particles.radius.max()),
+            self.settings.wall_stiffness_factor)
+        if self.settings.time_step is None:
+            self.dt = self.settings.safety_factor * self.critical_time_step
+        elif self.settings.time_step > self.critical_time_step:
+            raise ParameterError(
+                f"RunSettings.time_step: {self.settings.time_step:.4g} s is above the critical "
+                f"step {self.critical_time_step:.4g} s of this material and these radii; "
+                f"allowed: <= {self.critical_time_step:.4g} s (default "
+                f"{self.settings.safety_factor} × critical)")
+        else:
+            self.dt = self.settings.time_step
+        self._check_inside_walls()
+        capacity = 8 * n
+        self.start = np.zeros(n + 1, np.int64)
+        self.nbr = np.zeros(capacity, np.int64)
+        self.ft = np.zeros(capacity)
+        self._start_new = np.zeros(n + 1, np.int64)
+        self._nbr_new = np.zeros(capacity, np.int64)
+        self._ft_new = np.zeros(capacity)
+        self._x_build = np.full((n, 2), np.inf)  # forces a build at the first step
+        self.force = np.zeros((n, 2))
+        self.torque = np.zeros(n)
+        self.wall_ft = np.zeros((n, 4))
+        self.wall_load = np.zeros(4)
+        self._heat_flow = np.zeros(n)
+        self._wall_fixed = walls.fixed_temperature.astype(np.int64)
+        self.info = np.zeros(ig.N_INFO, np.int64)
+        self.steps = 0
+        self.time = 0.0
+        self._energy_reference: float | None = None
+
+    # ------------------------------------------------------------------ parameters
+    def _parameter_vector(self, thermal_every: int) -> np.ndarray:
+        m, s = self.material, self.settings
+        p = np.zeros(ig.N_PARAMS)
+        p[ig.P_DT] = self.dt
+        p[ig.P_YOUNG] = m.young_modulus
+        p[ig.P_STIFFNESS_RATIO] = m.stiffness_ratio
+        p[ig.P_FRICTION] = m.friction_coefficient
+        p[ig.P_WALL_FRICTION] = m.wall_friction
+        p[ig.P_DAMPING] = m.damping
+        p[ig.P_DAMP_ROTATION] = 1.0 if s.damp_rotation else 0.0
+        p[ig.P_WALL_FACTOR] = s.wall_stiffness_factor
+        p[ig.P_MAX_OVERLAP] = s.max_overlap_fraction
+        p[ig.P_SKIN] = s.skin
+        p[ig.P_CONDUCTIVITY] = m.conductivity
+        p[ig.P_HEAT_CAPACITY] = m.heat_capacity
+        p[ig.P_THERMAL_EVERY] = thermal_every
+        return p
+
+    def _check_inside_walls(self) -> None:
+        x, r, w = self.particles.position, self.particles.radius, self.walls.position
+        h = np.stack([x[:, 0] - w[0], w[1] - x[:, 0], x[:, 1] - w[2], w[3] - x[:, 1]], axis=1)
+        bad = np.argwhere(r[:, None] - h > self.settings.max_overlap_fraction * r[:, None])
+        if bad.size:
+            i, wall = bad[0]
+            raise ParameterError(
+                f"disk {i} at {x[i].tolist()} m overlaps wall {WALL_NAMES[wall]} by more than "
+                f"max_overlap_fraction={self.settings.max_overlap_fraction} of its radius")
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, n_steps: int, stop: Callable[["DemSimulation"], bool] | None = None,
+            progress: Callable[[int], None] | None = None) -> RunReport:
+        """Advance ``n_steps`` steps, or fewer if ``stop(self)`` turns true between chunks.
+
+        ``progress(k)`` is called after each chunk with the k steps it did.
+        """
+        if n_steps < 0:
+            raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+        report = RunReport()
+        rebuilds_before = int(self.info[ig.I_REBUILDS])
+        t0 = time.perf_counter()
+        done = 0
+        closed = self.material.damping == 0.0 and not np.any(self.walls.velocity)
+        while done < n_steps:
+            chunk = min(self.settings.chunk_steps, n_steps - done)
+            p = self._parameter_vector(self.thermal_every() if self.settings.thermal else 0)
+            status = self._advance(chunk, p)
+            did = int(self.info[ig.I_STEPS])
+            done += did
+            self.steps += did
+            self.time += did * self.dt
+            if status == STATUS_LIST_OVERFLOW:
+                self._regrow(int(self.info[ig.I_NEEDED]))
+                report.regrows += 1
+                continue
+            if status != STATUS_OK:
+                raise SimulationError(self._describe_failure(status))
+            if closed:
+                self._check_energy()
+            if progress is not None:
+                progress(did)
+            if stop is not None and stop(self):
+                report.stopped_early = done < n_steps
+                break
+        report.steps = done
+        report.rebuilds = int(self.info[ig.I_REBUILDS]) - rebuilds_before
+        report.wall_time = time.perf_counter() - t0
+        return report
+
+    def _advance(self, n_steps: int, p: np.ndarray) -> int:
+        q, w = self.particles, self.walls
+        return ig.advance(
+            n_steps, q.position, q.velocity, q.spin, q.radius, q.mass, q.inertia, self.force,
+            self.torque, self.start, self.nbr, self.ft, self._start_new, self._nbr_new,
+            self._ft_new, self._x_build, w.position, w.velocity, self.wall_ft, self.wall_load,
+            q.temperature, self._heat_flow, w.temperature, self._wall_fixed, p, self.info)
+
+    def _regrow(self, needed: int) -> None:
+        capacity = int(1.5 * needed) + 16
+        log.debug("contact list overflow: %d entries needed, regrow to %d", needed, capacity)
+        self._nbr_new = np.zeros(capacity, np.int64)
+        self._ft_new = np.zeros(capacity)
+        nbr, ft = np.zeros(capacity, np.int64), np.zeros(capacity)
+        used = int(self.start[-1])
+        nbr[:used], ft[:used] = self.nbr[:used], self.ft[:used]
+        self.nbr, self.ft = nbr, ft
+
+    def thermal_every(self) -> int:
+        """Mechanical steps per explicit heat step: thermal_safety × stable heat step / dt."""
+        q = self.particles
+        if not np.isfinite(self._x_build[0, 0]):
+            self.rebuild_list()
+        sums = np.zeros(q.n)
+        conductance_sums(q.position, q.radius, self.start, self.nbr, self.material.conductivity,
+                         self.walls.position, self._wall_fixed, sums)
+        stable = explicit_stable_step(q.mass * self.material.heat_capacity, sums)
+        if not np.isfinite(stable):
+            return self.settings.chunk_steps
+        return max(1, int(self.settings.thermal_safety_factor * stable / self.dt))
+
+    def rebuild_list(self) -> None:
+        """Build the Verlet list now (zero steps advanced), regrowing until it fits."""
+        while True:
+            needed = build_verlet_list(self.particles.position, self.particles.radius,
+                                       self.settings.skin, self._start_new, self._nbr_new)
+            if needed <= self._nbr_new.shape[0]:
+                break
+            self._regrow(needed)
+        transfer_history(self.start, self.nbr, self.ft, self._start_new, self._nbr_new,
+                         self._ft_new)
+        self.start[:] = self._start_new
+        self.nbr[:needed], self.ft[:needed] = self._nbr_new[:needed], self._ft_new[:needed]
+        self._x_build[:] = self.particles.position
+
+    # ------------------------------------------------------------------ guards
+    def _describe_failure(self, status: int) -> str:
+        step = self.steps + int(self.info[ig.I_STEPS])
+        i, other = int(self.info[ig.I_PARTICLE]), int(self.info[ig.I_OTHER])
+        at = f"at step {step} (t = {step * self.dt:.6g} s), disk {i}"
+        if status == STATUS_NOT_FINITE:
+            return f"non-finite position or spin {at}"
+        if status == STATUS_OVERLAP:
+            what = "a wall" if other < 0 else f"disk {other}"
+            return (f"overlap with {what} above max_overlap_fraction="
+                    f"{self.settings.max_overlap_fraction} of the smaller radius {at}: the "
+                    "time step may be too large or the compression too fast")
+        return f"kernel status {status} {at}"
+
+    def _check_energy(self) -> None:
+        energy = self.energy()["total"]
+        if self._energy_reference is None:
+            self._energy_reference = energy
+            return
+        ref = self._energy_reference
+        if energy > ref * (1.0 + self.settings.energy_growth_tolerance) + 1e-300:
+            q = self.particles
+            ke = 0.5 * q.mass * np.sum(q.velocity**2, axis=1) + 0.5 * q.inertia * q.spin**2
+            i = int(np.argmax(ke))
+            raise SimulationError(
+                f"mechanical energy of the undamped closed system grew from {ref:.6g} J to "
+                f"{energy:.6g} J (more than energy_growth_tolerance="
+                f"{self.settings.energy_growth_tolerance}) by step {self.steps}; disk {i} has "
+                f"the most kinetic energy ({ke[i]:.3g} J)")
+
+    # ------------------------------------------------------------------ views
+    def list_pairs(self) -> np.ndarray:
+        """Candidate pairs of the current Verlet list, int64 [m, 2] (i < j)."""
+        counts = np.diff(self.start)
+        i = np.repeat(np.arange(self.particles.n), counts)
+        return np.column_stack([i, self.nbr[: self.start[-1]]])
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Disk pairs in contact (int64 [m, 2]) and their tangential forces (N, [m])."""
+        if not np.isfinite(self._x_build[0, 0]):
+            self.rebuild_list()
+        pairs = self.list_pairs()
+        x, r = self.particles.position, self.particles.radius
+        d = np.hypot(*(x[pairs[:, 1]] - x[pairs[:, 0]]).T)
+        touching = d < r[pairs[:, 0]] + r[pairs[:, 1]]
+        return pairs[touching], self.ft[: self.start[-1]][touching]
+
+    def energy(self) -> dict:
+        """Kinetic, rotational and elastic (normal + tangential spring) energy, J (per metre).
+
+        Velocities are at half steps, so the sum oscillates by O(dt) around the invariant.
+        """
+        q, m = self.particles, self.material
+        pairs, ft = self.contacts()
+        x, r = q.position, q.radius
+        i, j = pairs[:, 0], pairs[:, 1]
+        d = np.hypot(*(x[j] - x[i]).T)
+        sn = 2.0 * m.young_modulus * r[i] * r[j] / (r[i] + r[j])
+        elastic = 0.5 * np.sum(sn * (r[i] + r[j] - d) ** 2)
+        if m.stiffness_ratio > 0:
+            elastic += 0.5 * np.sum(ft**2 / (m.stiffness_ratio * sn))
+        w = self.walls.position
+        h = np.stack([x[:, 0] - w[0], w[1] - x[:, 0], x[:, 1] - w[2], w[3] - x[:, 1]], axis=1)
+        overlap = np.maximum(r[:, None] - h, 0.0)
+        elastic += 0.5 * np.sum(self.settings.wall_stiffness_factor * m.young_modulus
+                                * r[:, None] * overlap**2)
+        kinetic = 0.5 * float(np.sum(q.mass * np.sum(q.velocity**2, axis=1)))
+        rotational = 0.5 * float(np.sum(q.inertia * q.spin**2))
+        return {"kinetic": kinetic, "rotational": rotational, "elastic": float(elastic),
+                "total": kinetic + rotational + float(elastic)}
+
+    def box_porosity(self) -> float:
+        """1 − Σ π r² / box area (the anchor scene's measure; SPEC.md §3 uses the hull)."""
+        w = self.walls.position
+        return 1.0 - float(np.sum(np.pi * self.particles.radius**2)) / (
+            (w[1] - w[0]) * (w[3] - w[2]))
+
