@@ -202,7 +202,9 @@ class FrozenNetwork:
     def _factor(self, scale: float, dt: float):
         matrix = sp.diags(scale * self.capacity, format="csc") + dt * self.laplacian
         self.factorizations += 1
-        return spla.splu(matrix.tocsc())
+        # the matrix is symmetric: a symmetric ordering keeps the factors sparsest
+        return spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                         options={"SymmetricMode": True})
 
     def wall_heat_flow(self, temperature: np.ndarray) -> float:
         """Total heat flowing in from the fixed-temperature walls, W."""
@@ -248,3 +250,18 @@ class FrozenNetwork:
             if progress is not None:
                 progress(step, n_steps)
         return out_steps * dt, np.array(outputs)
+
+
+@njit(cache=True)
+def integrate_explicit_heat(n_steps, dt, x, radius, mass, heat_capacity, start, nbr,
+                            temperature, conductivity, wall_pos, wall_temp, wall_fixed,
+                            heat_flow):
+    """Forward-Euler heat on a static packing, the same pipe model as the coupled run.
+
+    ``dt`` (s) must not exceed :func:`explicit_stable_step`; temperatures (K) in place.
+    """
+    for _ in range(n_steps):
+        accumulate_heat_flows(x, radius, start, nbr, temperature, conductivity, wall_pos,
+                              wall_temp, wall_fixed, heat_flow)
+        for i in range(x.shape[0]):
+            temperature[i] += dt * heat_flow[i] / (mass[i] * heat_capacity)

@@ -1,0 +1,76 @@
+"""``grainheat``: one console script, one subcommand per component.
+
+Every command function returns a dict; with ``--json`` that dict is the only thing printed on
+stdout, as one JSON object (DESIGN.md, Contracts). Logs and progress bars go to stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from typing import Callable
+
+from grainheat.services.dem.params import ParameterError
+
+Command = Callable[[argparse.Namespace], dict]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from grainheat.services.dem import cli as dem_cli
+
+    parser = argparse.ArgumentParser(
+        prog="grainheat",
+        description="Data-driven continuum–discrete heat conduction through granular media.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logs on stderr")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    dem_cli.register(sub)
+    return parser
+
+
+def add_json_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object on stdout and nothing else")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        result = args.func(args)
+    except (ParameterError, ValueError) as err:
+        print(f"grainheat: error: {err}", file=sys.stderr)
+        return 2
+    except RuntimeError as err:
+        print(f"grainheat: failed: {err}", file=sys.stderr)
+        return 1
+    if getattr(args, "json", False):
+        print(json.dumps(result, default=_jsonable))
+    else:
+        print(format_human(result))
+    return 0
+
+
+def _jsonable(value):
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serializable: {type(value)}")
+
+
+def format_human(result: dict, indent: int = 0) -> str:
+    lines = []
+    for key, value in result.items():
+        if isinstance(value, dict):
+            lines.append(" " * indent + f"{key}:")
+            lines.append(format_human(value, indent + 2))
+        elif isinstance(value, float):
+            lines.append(" " * indent + f"{key}: {value:.6g}")
+        else:
+            lines.append(" " * indent + f"{key}: {value}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
