@@ -18,12 +18,14 @@ Command = Callable[[argparse.Namespace], dict]
 
 def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.dem import cli as dem_cli
+    from grainheat.services.rve import cli as rve_cli
 
     parser = argparse.ArgumentParser(
         prog="grainheat",
         description="Data-driven continuum–discrete heat conduction through granular media.")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logs on stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    rve_cli.register(sub)
     dem_cli.register(sub)
     return parser
 

@@ -16,7 +16,7 @@ import time
 import numpy as np
 from numba import njit
 
-from .compression import compression_scene, steps_to_box_porosity
+from ..rve.compression import compression_scene, steps_to_box_porosity
 from .forces import accumulate_pair_forces
 from .neighbors import build_verlet_list
 from .params import RunSettings

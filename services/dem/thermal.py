@@ -142,7 +142,7 @@ def contact_graph(x: np.ndarray, radius: np.ndarray, mass: np.ndarray, wall_pos:
     d = np.hypot(*(x[j] - x[i]).T)
     touching = d < radius[i] + radius[j]
     i, j, d = i[touching], j[touching], d[touching]
-    chord = _chords(radius[i], radius[j], d)
+    chord = overlap_chords(radius[i], radius[j], d)
     g_pairs = conductivity * chord / d
     links, g_walls = [], []
     h_all = np.stack([x[:, 0] - wall_pos[0], wall_pos[1] - x[:, 0],
@@ -164,7 +164,7 @@ def contact_graph(x: np.ndarray, radius: np.ndarray, mass: np.ndarray, wall_pos:
     )
 
 
-def _chords(r1: np.ndarray, r2: np.ndarray, d: np.ndarray) -> np.ndarray:
+def overlap_chords(r1: np.ndarray, r2: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Vectorized :func:`.contact_laws.overlap_chord` for overlapping pairs, m."""
     s = (-d + r1 - r2) * (-d - r1 + r2) * (-d + r1 + r2) * (d + r1 + r2)
     chord = np.sqrt(np.maximum(s, 0.0)) / d

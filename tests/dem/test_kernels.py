@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from grainheat.services.dem.compression import compression_scene
+from grainheat.services.rve.compression import compression_scene
 from grainheat.services.dem.forces import STATUS_OK, accumulate_pair_forces
 from grainheat.services.dem.neighbors import build_verlet_list, transfer_history
 from grainheat.services.dem.params import Material, RunSettings

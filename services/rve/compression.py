@@ -1,8 +1,8 @@
-"""The wall-compression scene of SPEC.md §3 steps 1–2, measured on the box (DEM level).
+"""The wall-compression scene of SPEC.md §3 steps 1–2: disks placed at random in a square
+box, four frictionless walls moving inward; and the step count to a target *box* porosity.
 
-The RVE protocol (hull porosity, relaxation criterion, homogenization) lives in
-``services/rve``; this module only builds the scene the DEM benchmarks and the first main job
-run: disks placed at random in a square box, four frictionless walls moving inward.
+The DEM benchmark runs this scene; ``grainheat rve`` compresses with it (the stop on the hull
+porosity and the relaxation criterion of SPEC.md §3 steps 3–4 are issue 3's open work).
 """
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from ..rve.placement import box_side_for_porosity, random_placement
-from .driver import DemSimulation
-from .params import Material, RunSettings, SizeDistribution
-from .state import Particles, Walls
+from .placement import box_side_for_porosity, random_placement
+from ..dem.driver import DemSimulation
+from ..dem.params import Material, RunSettings, SizeDistribution
+from ..dem.state import Particles, Walls
 
 
 def wall_velocities(speed: float, ratio: float) -> tuple[float, float, float, float]:
