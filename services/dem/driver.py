@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -19,7 +19,7 @@ from .params import Material, ParameterError, RunSettings
 from .state import Particles, Walls
 from .thermal import conductance_sums, explicit_stable_step
 from .neighbors import build_verlet_list, transfer_history
-from .walls import WALL_NAMES
+from .walls import WALL_NAMES, wall_distances
 
 log = logging.getLogger(__name__)
 
@@ -37,7 +37,6 @@ class RunReport:
     rebuilds: int = 0
     regrows: int = 0
     wall_time: float = 0.0
-    timings: dict = field(default_factory=dict)
 
 
 class DemSimulation:
@@ -114,7 +113,7 @@ class DemSimulation:
 
     def _check_inside_walls(self) -> None:
         x, r, w = self.particles.position, self.particles.radius, self.walls.position
-        h = np.stack([x[:, 0] - w[0], w[1] - x[:, 0], x[:, 1] - w[2], w[3] - x[:, 1]], axis=1)
+        h = wall_distances(x, w)
         bad = np.argwhere(r[:, None] - h > self.settings.max_overlap_fraction * r[:, None])
         if bad.size:
             i, wall = bad[0]
@@ -269,7 +268,7 @@ class DemSimulation:
         if m.stiffness_ratio > 0:
             elastic += 0.5 * np.sum(ft**2 / (m.stiffness_ratio * sn))
         w = self.walls.position
-        h = np.stack([x[:, 0] - w[0], w[1] - x[:, 0], x[:, 1] - w[2], w[3] - x[:, 1]], axis=1)
+        h = wall_distances(x, w)
         overlap = np.maximum(r[:, None] - h, 0.0)
         elastic += 0.5 * np.sum(self.settings.wall_stiffness_factor * m.young_modulus
                                 * r[:, None] * overlap**2)

@@ -24,7 +24,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 
 from .contact_laws import overlap_chord, pipe_conductance, wall_chord
-from .walls import centre_to_wall
+from .walls import centre_to_wall, wall_distances
 
 
 @njit(cache=True)
@@ -145,8 +145,7 @@ def contact_graph(x: np.ndarray, radius: np.ndarray, mass: np.ndarray, wall_pos:
     chord = overlap_chords(radius[i], radius[j], d)
     g_pairs = conductivity * chord / d
     links, g_walls = [], []
-    h_all = np.stack([x[:, 0] - wall_pos[0], wall_pos[1] - x[:, 0],
-                      x[:, 1] - wall_pos[2], wall_pos[3] - x[:, 1]], axis=1)
+    h_all = wall_distances(x, wall_pos)
     for w in range(4):
         if not wall_fixed[w]:
             continue

@@ -12,6 +12,7 @@ friction coefficient > 0 the same incremental Coulomb spring as between disks ac
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from .contact_laws import normal_force, tangential_force, wall_stiffness
@@ -84,3 +85,9 @@ def wall_forces_on(i, x, v, omega, radius, wall_pos, wall_ft, young_modulus, sti
             fy += f_t * ex
             tq -= lever * f_t
     return fx, fy, tq, worst
+
+
+def wall_distances(x, wall_pos):
+    """Signed centre-to-wall distances h (m, [n, 4]) of every disk to every wall (NumPy)."""
+    return np.stack([x[:, 0] - wall_pos[X_LO], wall_pos[X_HI] - x[:, 0],
+                     x[:, 1] - wall_pos[Y_LO], wall_pos[Y_HI] - x[:, 1]], axis=1)

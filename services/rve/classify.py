@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..dem.walls import wall_distances
+
 
 def touches_wall(x: np.ndarray, radius: np.ndarray, wall_pos: np.ndarray) -> np.ndarray:
     """Bool [n]: the disk overlaps one of the walls (x_lo, x_hi, y_lo, y_hi), m."""
-    h = np.stack([x[:, 0] - wall_pos[0], wall_pos[1] - x[:, 0],
-                  x[:, 1] - wall_pos[2], wall_pos[3] - x[:, 1]], axis=1)
+    h = wall_distances(x, wall_pos)
     return np.any(h < radius[:, None], axis=1)
 
 
