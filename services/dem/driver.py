@@ -135,6 +135,8 @@ class DemSimulation:
         t0 = time.perf_counter()
         done = 0
         closed = self.material.damping == 0.0 and not np.any(self.walls.velocity)
+        if closed and self._energy_reference is None:
+            self._energy_reference = self.energy()["total"]
         while done < n_steps:
             chunk = min(self.settings.chunk_steps, n_steps - done)
             p = self._parameter_vector(self.thermal_every() if self.settings.thermal else 0)
@@ -143,6 +145,8 @@ class DemSimulation:
             done += did
             self.steps += did
             self.time += did * self.dt
+            if progress is not None:
+                progress(did)
             if status == STATUS_LIST_OVERFLOW:
                 self._regrow(int(self.info[ig.I_NEEDED]))
                 report.regrows += 1
@@ -151,8 +155,6 @@ class DemSimulation:
                 raise SimulationError(self._describe_failure(status))
             if closed:
                 self._check_energy()
-            if progress is not None:
-                progress(did)
             if stop is not None and stop(self):
                 report.stopped_early = done < n_steps
                 break
@@ -208,7 +210,7 @@ class DemSimulation:
 
     # ------------------------------------------------------------------ guards
     def _describe_failure(self, status: int) -> str:
-        step = self.steps + int(self.info[ig.I_STEPS])
+        step = self.steps  # the failing step: run() has counted the ones done before it
         i, other = int(self.info[ig.I_PARTICLE]), int(self.info[ig.I_OTHER])
         at = f"at step {step} (t = {step * self.dt:.6g} s), disk {i}"
         if status == STATUS_NOT_FINITE:
@@ -222,9 +224,6 @@ class DemSimulation:
 
     def _check_energy(self) -> None:
         energy = self.energy()["total"]
-        if self._energy_reference is None:
-            self._energy_reference = energy
-            return
         ref = self._energy_reference
         if energy > ref * (1.0 + self.settings.energy_growth_tolerance) + 1e-300:
             q = self.particles

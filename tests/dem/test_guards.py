@@ -64,3 +64,17 @@ def test_disk_outside_walls_is_refused():
     walls = Walls.box(-0.01, 0.01, -0.01, 0.01)
     with pytest.raises(ParameterError, match="overlaps wall x_hi"):
         simulation([[0.0099, 0]], [R], walls=walls)
+
+
+def test_list_overflow_regrows_and_gives_the_same_run(rng):
+    """A list too small for the packing is regrown, never truncated: same trajectory."""
+    x, r = random_dense_packing(40, rng)
+    velocity = rng.normal(0, 0.05, (40, 2))
+    reference = simulation(x, r, velocity=velocity, material=Material(damping=0.1))
+    reference.run(500)
+    small = simulation(x, r, velocity=velocity, material=Material(damping=0.1))
+    small._regrow(2)  # capacity 19 entries, far below the ~70 this packing lists
+    report = small.run(500)
+    assert report.regrows >= 1
+    assert np.array_equal(small.particles.position, reference.particles.position)
+    assert np.array_equal(small.particles.spin, reference.particles.spin)
