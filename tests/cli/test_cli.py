@@ -12,23 +12,23 @@ def _run(*args):
     return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=300)
 
 
-def test_rve_json_is_one_object():
-    out = _run("rve", "--particles", "40", "--porosity", "0.17", "--relax-steps", "500",
+def test_rve_json_is_one_object_and_out_writes_packing_and_figure(tmp_path):
+    out = _run("rve", "--particles", "40", "--porosity", "0.15", "--out", str(tmp_path),
                "--json")
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["particles"] == 40
-    assert result["box_porosity"] == pytest.approx(0.17, abs=2e-3)
+    assert 0.15 <= result["porosity_at_stop"] <= 0.151
     assert result["counts"]["considered"] > 10
-    assert 0.0 < result["porosity"] < 0.3
     assert result["fabric"]["xx"] + result["fabric"]["yy"] == pytest.approx(1.0)
-    assert result["steps"] > 500
+    assert (tmp_path / "rve.h5").exists() and (tmp_path / "rve.png").stat().st_size > 1000
 
 
 @pytest.mark.parametrize("args, expect", [
-    (("rve", "--porosity", "0.7"), "--porosity"),
-    (("rve", "--ratio", "2"), "ratio must be in [0, 1]"),
-    (("rve", "--particles", "1"), "--particles >= 3"),
+    (("rve", "--porosity", "0.7"), "RveSpec.porosity"),
+    (("rve", "--ratio", "2"), "RveSpec.ratio"),
+    (("rve", "--particles", "1"), "RveSpec.particles"),
+    (("rve", "--porosity", "nan"), "RveSpec.porosity"),
 ])
 def test_bad_input_is_a_clear_error_without_traceback(args, expect):
     out = _run(*args, "--json")

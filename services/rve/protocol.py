@@ -1,0 +1,271 @@
+"""The RVE generation protocol of SPEC.md §3: place, compress to a hull porosity, relax,
+homogenize. No heat is integrated anywhere (Eq. 17 is geometric).
+
+Compression stop. The walls move until the porosity η in the hull of the considered contacts
+(:mod:`.hull`) reaches the target. η is evaluated between chunks of steps, not every step:
+the stop test is armed once ``arm_fraction`` of the disks are in considered contacts (before
+that a handful of contacts can span a hull of tiny porosity, SPEC.md §3 step 3); then the
+next check is placed by extrapolating the measured rate dη/dstep, aiming at the target, and
+never more than ``max_check_steps`` ahead. The walls stop at the first check with
+η ≤ target + ``porosity_tolerance``; as the extrapolated approach lands short of the target and
+one step changes η by ~10⁻⁶, the stop lies within the tolerance (tested); a check that finds
+η already below target − tolerance (a target too close to jamming for the arming rule) is an
+error, never a silent miss.
+
+Relaxation. Walls fixed, the run continues until the packing is in mechanical equilibrium:
+the kinetic energy (translation + rotation) is below ``kinetic_ratio`` of the elastic energy
+*and* the unbalanced-force ratio — mean |Σ f| over the disks over the mean normal contact
+force — is below ``unbalanced_ratio``, at ``relax_check_steps`` intervals, for at most
+``max_relax_steps`` steps. Whether it converged is recorded with the result.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..dem.driver import DemSimulation
+from ..dem.params import Material, RunSettings, SizeDistribution
+from ..dem.thermal import overlap_chords
+from .compression import compression_scene, steps_to_box_porosity
+from .homogenize import Homogenized, contact_pairs, homogenize
+from .hull import HullError
+
+CODE_VERSION = "rve-1"
+
+
+class ProtocolSettings(BaseModel):
+    """Settings of the compression stop and the relaxation (SPEC.md §3 steps 3–4)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    initial_porosity: float = Field(0.55, gt=0, lt=1,
+                                    description="box porosity of the random layout (55–65 %)")
+    wall_speed: float | None = Field(None, gt=0,
+                                     description="vertical-wall speed, m/s; None: mean radius/s")
+    porosity_tolerance: float = Field(1e-3, gt=0, lt=0.1,
+                                      description="the walls stop with η in [target, target + tol]")
+    arm_fraction: float = Field(0.5, ge=0, le=1,
+                                description="share of disks in considered contacts that arms "
+                                            "the stop test")
+    max_check_steps: int = Field(5000, ge=1, description="most steps between two η checks")
+    max_check_porosity_change: float = Field(
+        2e-3, gt=0, lt=0.1,
+        description="most change of the box porosity between two η checks (bounds the step of "
+                    "η at the moment the stop test arms)")
+    kinetic_ratio: float = Field(1e-5, gt=0, description="equilibrium: kinetic/elastic energy")
+    unbalanced_ratio: float = Field(1e-2, gt=0,
+                                    description="equilibrium: mean |Σf| / mean normal force")
+    relax_check_steps: int = Field(2000, ge=1, description="steps between equilibrium checks")
+    max_relax_steps: int = Field(300_000, ge=0, description="cap on the relaxation, steps")
+    overlap_corrected: bool = Field(False, description="porosity with overlaps subtracted")
+
+
+class RveSpec(BaseModel):
+    """One RVE: everything that determines its result (SPEC.md §3)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    particles: int = Field(500, ge=10, description="number of disks")
+    porosity: float = Field(0.13, gt=0, lt=0.5, description="target porosity in the hull")
+    ratio: float = Field(1.0, ge=0, le=1,
+                         description="horizontal/vertical wall speed: 1 isotropic, 0 horizontal")
+    seed: int = Field(1, ge=0, description="seed of the radii and of the layout")
+    material: Material = Material()
+    sizes: SizeDistribution = SizeDistribution()
+    run: RunSettings = RunSettings()
+    protocol: ProtocolSettings = ProtocolSettings()
+
+    def key(self) -> str:
+        """sha256 of the canonical spec and the code version (DESIGN.md, Contracts)."""
+        canonical = json.dumps({"spec": self.model_dump(mode="json"), "code": CODE_VERSION},
+                               sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+@dataclass
+class RveResult:
+    """Measured state of one RVE (the target is in ``spec``; everything here is measured)."""
+
+    spec: RveSpec
+    homogenized: Homogenized
+    position: np.ndarray
+    radius: np.ndarray
+    walls: np.ndarray
+    porosity_at_stop: float
+    compression_steps: int
+    relaxation_steps: int
+    converged: bool
+    kinetic_ratio: float
+    unbalanced_ratio: float
+    time_step: float
+    wall_time: dict = field(default_factory=dict)
+
+    def contact_geometry(self) -> dict:
+        """Per contact: pairs [m, 2], widths a_p/1 m (m), lengths l_p (m), normals [m, 2]."""
+        pairs = self.homogenized.contacts
+        d = self.position[pairs[:, 1]] - self.position[pairs[:, 0]]
+        lengths = np.hypot(d[:, 0], d[:, 1])
+        return {"pairs": pairs, "considered": self.homogenized.considered,
+                "widths": overlap_chords(self.radius[pairs[:, 0]], self.radius[pairs[:, 1]],
+                                         lengths),
+                "lengths": lengths, "normals": d / lengths[:, None]}
+
+    def summary(self) -> dict:
+        """The JSON-able figures of this RVE."""
+        h = self.homogenized
+        return {
+            "key": self.spec.key(),
+            "particles": self.spec.particles, "target_porosity": self.spec.porosity,
+            "ratio": self.spec.ratio, "seed": self.spec.seed,
+            "porosity": h.porosity, "porosity_at_stop": self.porosity_at_stop,
+            "fabric": {"xx": h.fabric[0, 0], "yy": h.fabric[1, 1], "xy": h.fabric[0, 1]},
+            "f": h.scalar_fabric,
+            "conductivity_dimensionless": {"xx": h.conductivity[0, 0],
+                                           "yy": h.conductivity[1, 1],
+                                           "xy": h.conductivity[0, 1]},
+            "counts": h.counts, "hull_area_m2": h.hull_area,
+            "steps": {"compression": self.compression_steps,
+                      "relaxation": self.relaxation_steps},
+            "converged": self.converged,
+            "equilibrium": {"kinetic_ratio": self.kinetic_ratio,
+                            "unbalanced_ratio": self.unbalanced_ratio},
+            "time_step_s": self.time_step,
+            "wall_time_s": self.wall_time,
+        }
+
+
+def measure(sim: DemSimulation, overlap_corrected: bool = False) -> Homogenized:
+    """Homogenize the simulation's current state (SPEC.md §3 step 5)."""
+    pairs, _ = sim.contacts()
+    return homogenize(sim.particles.position, sim.particles.radius, sim.walls.position, pairs,
+                      overlap_corrected)
+
+
+def _considered_share(sim: DemSimulation) -> float:
+    from .classify import considered, touches_wall
+
+    q = sim.particles
+    pairs = contact_pairs(q.position, q.radius, sim.list_pairs())
+    internal = ~touches_wall(q.position, q.radius, sim.walls.position)
+    members = np.unique(pairs[considered(pairs, internal)])
+    return members.size / q.n
+
+
+def _hull_porosity(sim: DemSimulation, settings: ProtocolSettings) -> float | None:
+    """η in the hull, or None while the stop test is not armed."""
+    if _considered_share(sim) < settings.arm_fraction:
+        return None
+    try:
+        return measure(sim, settings.overlap_corrected).porosity
+    except (HullError, ValueError):
+        return None
+
+
+def equilibrium_ratios(sim: DemSimulation) -> tuple[float, float]:
+    """(kinetic/elastic energy, mean |Σ f| / mean normal contact force) of the last step."""
+    energy = sim.energy()
+    elastic = energy["elastic"]
+    kinetic = energy["kinetic"] + energy["rotational"]
+    pairs, _ = sim.contacts()
+    q, m = sim.particles, sim.material
+    if len(pairs) == 0 or elastic <= 0:
+        return math.inf, math.inf
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.hypot(*(q.position[j] - q.position[i]).T)
+    sn = 2 * m.young_modulus * q.radius[i] * q.radius[j] / (q.radius[i] + q.radius[j])
+    mean_normal = float(np.mean(sn * (q.radius[i] + q.radius[j] - d)))
+    unbalanced = float(np.mean(np.hypot(sim.force[:, 0], sim.force[:, 1])))
+    return kinetic / elastic, unbalanced / mean_normal
+
+
+Progress = Callable[[str, int, float | None], None]
+
+
+def compress(sim: DemSimulation, target: float, settings: ProtocolSettings,
+             progress: Progress | None = None) -> tuple[int, float]:
+    """Move the walls until η in the hull reaches ``target``; returns (steps, η at stop)."""
+    steps = 0
+    last: tuple[int, float] | None = None
+    tol = settings.porosity_tolerance
+    interval = _check_cap(sim, settings)
+    while True:
+        report = sim.run(interval)
+        steps += report.steps
+        eta = _hull_porosity(sim, settings)
+        if progress is not None:
+            progress("compress", report.steps, eta)
+        if eta is not None and eta < target - tol:
+            raise RuntimeError(
+                f"the compression passed the target porosity {target} (η = {eta:.4f} at the "
+                f"{'first armed ' if last is None else ''}check after {steps} steps); lower "
+                "ProtocolSettings.max_check_porosity_change or arm_fraction")
+        if eta is not None and eta <= target + tol:
+            sim.walls.velocity[:] = 0.0
+            return steps, eta
+        if not np.all(sim.walls.position[[1, 3]] - sim.walls.position[[0, 2]] > 0):
+            raise RuntimeError("the walls met before the target porosity was reached")
+        interval = _check_cap(sim, settings)
+        if eta is not None:
+            if last is not None and eta < last[1]:
+                rate = (last[1] - eta) / (steps - last[0])
+                # aim at the middle of the tolerance band, land short rather than past it
+                ahead = int(0.8 * (eta - target - 0.5 * tol) / rate)
+                interval = int(min(max(ahead, 1), interval))
+            last = (steps, eta)
+
+
+def _check_cap(sim: DemSimulation, settings: ProtocolSettings) -> int:
+    """Steps until the box porosity falls by ``max_check_porosity_change`` (≤ max_check_steps)."""
+    box = sim.box_porosity()
+    try:
+        ahead = steps_to_box_porosity(sim, box - settings.max_check_porosity_change)
+    except ValueError:
+        ahead = settings.max_check_steps
+    return int(min(max(ahead, 1), settings.max_check_steps))
+
+
+def relax(sim: DemSimulation, settings: ProtocolSettings,
+          progress: Progress | None = None) -> tuple[int, bool, float, float]:
+    """Run with the walls fixed to equilibrium; returns (steps, converged, ratios...)."""
+    steps = 0
+    kinetic, unbalanced = equilibrium_ratios(sim)
+    while steps < settings.max_relax_steps:
+        if kinetic < settings.kinetic_ratio and unbalanced < settings.unbalanced_ratio:
+            return steps, True, kinetic, unbalanced
+        report = sim.run(min(settings.relax_check_steps, settings.max_relax_steps - steps))
+        steps += report.steps
+        kinetic, unbalanced = equilibrium_ratios(sim)
+        if progress is not None:
+            progress("relax", report.steps, None)
+    converged = kinetic < settings.kinetic_ratio and unbalanced < settings.unbalanced_ratio
+    return steps, converged, kinetic, unbalanced
+
+
+def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
+    """Make one RVE (SPEC.md §3 steps 1–5). Mechanics only: temperature is never touched."""
+    p = spec.protocol
+    t0 = time.perf_counter()
+    sim = compression_scene(n=spec.particles, initial_porosity=p.initial_porosity,
+                            seed=spec.seed, ratio=spec.ratio, speed=p.wall_speed,
+                            material=spec.material, sizes=spec.sizes,
+                            settings=spec.run.model_copy(update={"thermal": False}))
+    compression_steps, eta_stop = compress(sim, spec.porosity, p, progress)
+    t1 = time.perf_counter()
+    relax_steps, converged, kinetic, unbalanced = relax(sim, p, progress)
+    t2 = time.perf_counter()
+    h = measure(sim, p.overlap_corrected)
+    t3 = time.perf_counter()
+    return RveResult(spec=spec, homogenized=h, position=sim.particles.position.copy(),
+                     radius=sim.particles.radius.copy(), walls=sim.walls.position.copy(),
+                     porosity_at_stop=eta_stop, compression_steps=compression_steps,
+                     relaxation_steps=relax_steps, converged=converged,
+                     kinetic_ratio=kinetic, unbalanced_ratio=unbalanced, time_step=sim.dt,
+                     wall_time={"compression": t1 - t0, "relaxation": t2 - t1,
+                                "homogenization": t3 - t2, "total": t3 - t0})
