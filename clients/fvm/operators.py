@@ -1,0 +1,229 @@
+"""Finite-volume operator of −∇·(K∇T) with a full tensor K per cell (SPEC.md §5, Eq. 1–2).
+
+The semi-discrete system is ``C dT/dt = −A T + b`` with C = diag(ρc_p V). ``A T`` is the heat
+leaving each cell through its faces (W per metre of depth) and ``b`` the boundary sources.
+
+Face rules (stated choices):
+
+* Normal part: two-point flux with the normal conductivity averaged harmonically, i.e. the two
+  half cells in series, ``G = area / (h_P/(2 K_nn,P) + h_E/(2 K_nn,E))``; exact for a layered
+  medium and right for jumps between sub-regions.
+* Cross part (K_xy ≠ 0): the tangential gradient at a face is the mean of the two cells'
+  central differences (one-sided at insulated or flux sides, using the wall value at
+  fixed-temperature sides), times the distance-weighted mean of K_xy. Second order on smooth
+  fields; the stencil then has nine points and is not an M-matrix in general: the assembly
+  reports where its off-diagonals have the wrong sign (:attr:`Operator.monotone`), and the
+  solver warns there.
+* Boundaries, per side: ``temperature`` (fixed T̄, uniform along the side: normal two-point
+  flux over the half cell, tangential gradient zero), ``flux`` (q̄ in W/m² into the domain) or
+  ``insulated``.
+
+Each interior face flux is added to one cell and subtracted from its neighbour, so the
+interior fluxes cancel and the global energy balance holds to round-off.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+
+from .grid import Grid
+
+SIDES = ("left", "right", "bottom", "top")
+Kind = Literal["temperature", "flux", "insulated"]
+
+
+@dataclass(frozen=True)
+class BoundaryCondition:
+    """One side: ``temperature`` (value in K), ``flux`` (value in W/m², into Ω) or ``insulated``."""
+
+    kind: Kind = "insulated"
+    value: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in ("temperature", "flux", "insulated"):
+            raise ValueError(f"boundary kind must be temperature, flux or insulated, "
+                             f"got {self.kind!r}")
+        if not np.isfinite(self.value):
+            raise ValueError(f"boundary value must be finite, got {self.value}")
+
+
+@dataclass(frozen=True)
+class Operator:
+    """``A`` (csr, [n, n]), ``b`` (W, [n]) and what is needed for the energy balance."""
+
+    matrix: sp.csr_matrix
+    source: np.ndarray
+    boundary_conductance: np.ndarray  # W/K per fixed-temperature boundary face
+    boundary_cell: np.ndarray  # the cell of each such face
+    boundary_temperature: np.ndarray  # K
+    flux_inflow: float  # W, from the flux sides
+    monotone: bool
+    wrong_sign_cells: np.ndarray  # cells with a positive off-diagonal coupling
+
+    def boundary_heat_flow(self, temperature: np.ndarray) -> float:
+        """Heat flowing in through the boundary at this temperature field, W (per m depth)."""
+        return float(np.sum(self.boundary_conductance
+                            * (self.boundary_temperature - temperature[self.boundary_cell]))
+                     + self.flux_inflow)
+
+
+def check_conductivity(k: np.ndarray, n: int) -> np.ndarray:
+    """K as float [n, 3] (Kxx, Kyy, Kxy), W/(m·K); refuses non-finite or non-SPD tensors."""
+    k = np.asarray(k, dtype=float)
+    if k.shape == (3,):
+        k = np.broadcast_to(k, (n, 3))
+    if k.shape != (n, 3):
+        raise ValueError(f"conductivity must have shape ({n}, 3) or (3,), got {k.shape}")
+    if not np.all(np.isfinite(k)):
+        raise ValueError(f"conductivity has non-finite values in cells "
+                         f"{np.nonzero(~np.all(np.isfinite(k), axis=1))[0][:10].tolist()}")
+    bad = (k[:, 0] <= 0) | (k[:, 1] <= 0) | (k[:, 0] * k[:, 1] - k[:, 2] ** 2 <= 0)
+    if np.any(bad):
+        raise ValueError(f"conductivity must be symmetric positive definite (Kxx > 0, Kyy > 0, "
+                         f"KxxKyy > Kxy²); not in cells {np.nonzero(bad)[0][:10].tolist()}")
+    return np.ascontiguousarray(k)
+
+
+def _tangential_gradient(grid: Grid, bcs: dict, axis: int):
+    """Cell-centred ∂T/∂(axis) as (sparse [n, n], boundary vector [n]): G T + g."""
+    nx, ny = grid.nx, grid.ny
+    idx = np.arange(grid.n).reshape(ny, nx)
+    if axis == 0:
+        coords, lo_side, hi_side = grid.xc, "left", "right"
+        faces = grid.x_faces
+        lines = idx  # rows: along x
+    else:
+        coords, lo_side, hi_side = grid.yc, "bottom", "top"
+        faces = grid.y_faces
+        lines = idx.T  # rows: along y
+    m = coords.size
+    rows, cols, vals = [], [], []
+    g = np.zeros(grid.n)
+    if m == 1:
+        return sp.csr_matrix((grid.n, grid.n)), g
+    for k in range(m):
+        cells = lines[:, k]
+        lo_fixed = bcs[lo_side].kind == "temperature"
+        hi_fixed = bcs[hi_side].kind == "temperature"
+        if 0 < k < m - 1:
+            a, b_, da, db = lines[:, k - 1], lines[:, k + 1], coords[k - 1], coords[k + 1]
+            h = db - da
+            rows += [cells, cells]
+            cols += [b_, a]
+            vals += [np.full(cells.size, 1 / h), np.full(cells.size, -1 / h)]
+            continue
+        if k == 0:
+            other, x_other = lines[:, 1], coords[1]
+            if lo_fixed:
+                h = x_other - faces[0]
+                rows.append(cells), cols.append(other), vals.append(np.full(cells.size, 1 / h))
+                g[cells] -= bcs[lo_side].value / h
+            else:
+                h = x_other - coords[0]
+                rows += [cells, cells]
+                cols += [other, cells]
+                vals += [np.full(cells.size, 1 / h), np.full(cells.size, -1 / h)]
+        else:
+            other, x_other = lines[:, m - 2], coords[m - 2]
+            if hi_fixed:
+                h = faces[-1] - x_other
+                rows.append(cells), cols.append(other), vals.append(np.full(cells.size, -1 / h))
+                g[cells] += bcs[hi_side].value / h
+            else:
+                h = coords[m - 1] - x_other
+                rows += [cells, cells]
+                cols += [cells, other]
+                vals += [np.full(cells.size, 1 / h), np.full(cells.size, -1 / h)]
+    matrix = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                           shape=(grid.n, grid.n))
+    return matrix, g
+
+
+def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
+    """Assemble ``A`` and ``b`` for K (W/(m·K), [n, 3] or [3]) and the four sides' conditions."""
+    missing = set(SIDES) - set(bcs)
+    if missing:
+        raise ValueError(f"boundary conditions missing for {sorted(missing)}")
+    k = check_conductivity(conductivity, grid.n)
+    nx, ny, n = grid.nx, grid.ny, grid.n
+    kxx, kyy, kxy = (k[:, c].reshape(ny, nx) for c in range(3))
+    dx, dy = grid.dx, grid.dy
+    idx = np.arange(n).reshape(ny, nx)
+    blocks = []  # (difference operator [faces, n], diag weights) pairs: A += Dᵀ W D
+    cross = []  # (Dᵀ, weights, averaging [faces, n], gradient (G, g))
+    source = np.zeros(n)
+    # ---- interior x-faces: between (j, i) and (j, i + 1)
+    if nx > 1:
+        p, e = idx[:, :-1].ravel(), idx[:, 1:].ravel()
+        hp, he = np.broadcast_to(dx[:-1], (ny, nx - 1)).ravel(), np.broadcast_to(
+            dx[1:], (ny, nx - 1)).ravel()
+        area = np.repeat(dy, nx - 1)
+        g_n = area / (hp / (2 * kxx[:, :-1].ravel()) + he / (2 * kxx[:, 1:].ravel()))
+        d = _difference(p, e, n)
+        blocks.append((d, g_n))
+        kxy_f = (hp * kxy[:, :-1].ravel() + he * kxy[:, 1:].ravel()) / (hp + he)
+        if np.any(kxy_f != 0):
+            cross.append((d, area * kxy_f, _average(p, e, n), _tangential_gradient(grid, bcs, 1)))
+    # ---- interior y-faces: between (j, i) and (j + 1, i)
+    if ny > 1:
+        p, e = idx[:-1, :].ravel(), idx[1:, :].ravel()
+        hp = np.repeat(dy[:-1], nx)
+        he = np.repeat(dy[1:], nx)
+        area = np.broadcast_to(dx, (ny - 1, nx)).ravel()
+        g_n = area / (hp / (2 * kyy[:-1, :].ravel()) + he / (2 * kyy[1:, :].ravel()))
+        d = _difference(p, e, n)
+        blocks.append((d, g_n))
+        kxy_f = (hp * kxy[:-1, :].ravel() + he * kxy[1:, :].ravel()) / (hp + he)
+        if np.any(kxy_f != 0):
+            cross.append((d, area * kxy_f, _average(p, e, n), _tangential_gradient(grid, bcs, 0)))
+    matrix = sp.csr_matrix((n, n))
+    for d, w in blocks:
+        matrix = matrix + d.T @ sp.diags(w) @ d
+    for d, w, avg, (grad, g_bc) in cross:
+        # heat leaving P through the face: −area·K_xy,f·(∂T/∂t)_f, with (∂T/∂t)_f = avg(G T + g)
+        matrix = matrix - d.T @ sp.diags(w) @ avg @ grad
+        source += d.T @ (w * (avg @ g_bc))
+    # ---- boundary faces
+    b_cond, b_cell, b_temp = [], [], []
+    flux_in = 0.0
+    sides = {"left": (idx[:, 0], dy, dx[0], kxx[:, 0]), "right": (idx[:, -1], dy, dx[-1], kxx[:, -1]),
+             "bottom": (idx[0, :], dx, dy[0], kyy[0, :]), "top": (idx[-1, :], dx, dy[-1], kyy[-1, :])}
+    diag = np.zeros(n)
+    for side, (cells, area, h, k_nn) in sides.items():
+        bc = bcs[side]
+        if bc.kind == "temperature":
+            g = area / (0.5 * h / k_nn)
+            diag[cells] += g
+            source[cells] += g * bc.value
+            b_cond.append(g), b_cell.append(cells), b_temp.append(np.full(cells.size, bc.value))
+        elif bc.kind == "flux":
+            source[cells] += bc.value * area
+            flux_in += float(bc.value * area.sum())
+    matrix = (matrix + sp.diags(diag)).tocsr()
+    matrix.eliminate_zeros()
+    off = matrix - sp.diags(matrix.diagonal())
+    scale = np.abs(matrix.diagonal()).max()
+    wrong = np.unique(off.tocoo().row[off.tocoo().data > 1e-12 * scale])
+    cat = (lambda parts, dtype=float: np.concatenate(parts) if parts else np.zeros(0, dtype))
+    return Operator(matrix=matrix, source=source, boundary_conductance=cat(b_cond),
+                    boundary_cell=cat(b_cell, np.int64).astype(np.int64),
+                    boundary_temperature=cat(b_temp), flux_inflow=flux_in,
+                    monotone=wrong.size == 0, wrong_sign_cells=wrong)
+
+
+def _difference(p: np.ndarray, e: np.ndarray, n: int) -> sp.csr_matrix:
+    """[faces, n]: (D T)_f = T_P − T_E."""
+    m = p.size
+    rows = np.concatenate([np.arange(m), np.arange(m)])
+    return sp.csr_matrix((np.concatenate([np.ones(m), -np.ones(m)]),
+                          (rows, np.concatenate([p, e]))), shape=(m, n))
+
+
+def _average(p: np.ndarray, e: np.ndarray, n: int) -> sp.csr_matrix:
+    """[faces, n]: the mean of the two cells' values."""
+    m = p.size
+    rows = np.concatenate([np.arange(m), np.arange(m)])
+    return sp.csr_matrix((np.full(2 * m, 0.5), (rows, np.concatenate([p, e]))), shape=(m, n))

@@ -1,0 +1,182 @@
+"""Transient heat diffusion ρc_p ∂T/∂t = ∇·(K∇T) on a rectilinear grid (SPEC.md §5, Eq. 1).
+
+``C dT/dt = −A T + b`` (:mod:`.operators`) is integrated with implicit Euler (SPEC, first
+order, L-stable, monotone for an M-matrix A), Crank–Nicolson (second order, A-stable, may
+ring at t = 0 on a jump) or BDF2 (second order, L-stable, one Euler start-up step). The
+matrix of each scheme is factorized once (SuperLU) while K and dt stay fixed; a step is one
+back-substitution. For grids too large to factorize, ``linear_solver="cg"`` uses conjugate
+gradients (symmetric A: diagonal K) or BiCGSTAB, preconditioned by incomplete LU.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .grid import Grid
+from .operators import BoundaryCondition, Operator, assemble
+
+log = logging.getLogger(__name__)
+
+SCHEMES = ("euler", "crank-nicolson", "bdf2")
+
+
+@dataclass
+class SolverStats:
+    """Counters of what the solver did, and the time in each part, s."""
+
+    assemblies: int = 0
+    factorizations: int = 0
+    steps: int = 0
+    time_assembly: float = 0.0
+    time_factorization: float = 0.0
+    time_steps: float = 0.0
+    warnings: list = field(default_factory=list)
+
+
+class TransientSolver:
+    """Time stepping of the heat equation with a per-cell K.
+
+    Args:
+        grid: the grid. rho_cp: ρ c_p per cell, J/(m³·K), [n] or scalar.
+        conductivity: K per cell (Kxx, Kyy, Kxy), W/(m·K), [n, 3] or [3].
+        bcs: {"left"|"right"|"bottom"|"top": BoundaryCondition}.
+        temperature: initial T, K, [n] or scalar. dt: s. scheme: one of SCHEMES.
+    """
+
+    def __init__(self, grid: Grid, rho_cp, conductivity, bcs: dict[str, BoundaryCondition],
+                 temperature, dt: float, scheme: str = "euler", linear_solver: str = "splu",
+                 heat_source=0.0):
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        if linear_solver not in ("splu", "cg"):
+            raise ValueError(f"linear_solver must be splu or cg, got {linear_solver!r}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0 s, got {dt}")
+        self.grid, self.bcs, self.dt, self.scheme = grid, dict(bcs), float(dt), scheme
+        self.linear_solver = linear_solver
+        rho_cp = np.broadcast_to(np.asarray(rho_cp, dtype=float), (grid.n,)).copy()
+        if not np.all(np.isfinite(rho_cp)) or np.any(rho_cp <= 0):
+            raise ValueError("rho_cp must be finite and > 0 J/(m³·K) in every cell")
+        self.capacity = rho_cp * grid.volumes  # J/K per cell
+        q = np.broadcast_to(np.asarray(heat_source, dtype=float), (grid.n,))
+        if not np.all(np.isfinite(q)):
+            raise ValueError("heat_source must be finite (W/m³)")
+        self.volume_source = q * grid.volumes  # W per cell
+        t0 = np.broadcast_to(np.asarray(temperature, dtype=float), (grid.n,)).copy()
+        if not np.all(np.isfinite(t0)):
+            raise ValueError("the initial temperature must be finite")
+        self.temperature = t0
+        self._previous: np.ndarray | None = None
+        self.time = 0.0
+        self.stats = SolverStats()
+        self.conductivity = None
+        self.operator: Operator | None = None
+        self._solvers: dict = {}
+        self.set_conductivity(conductivity)
+
+    # ------------------------------------------------------------------ K updates
+    def set_conductivity(self, conductivity) -> bool:
+        """Use a new K field; re-assembles and re-factorizes only if K changed. Returns changed."""
+        k = np.broadcast_to(np.asarray(conductivity, dtype=float), (self.grid.n, 3)).copy()
+        if self.conductivity is not None and np.array_equal(k, self.conductivity):
+            return False
+        t0 = time.perf_counter()
+        self.operator = assemble(self.grid, k, self.bcs)
+        self.conductivity = k
+        self.stats.assemblies += 1
+        self.stats.time_assembly += time.perf_counter() - t0
+        if not self.operator.monotone:
+            message = (f"the conductivity field makes the scheme non-monotone in "
+                       f"{self.operator.wrong_sign_cells.size} cells (positive off-diagonal "
+                       "couplings from K_xy): the solution may overshoot its bounds there; "
+                       "refine the grid or reduce |K_xy| relative to sqrt(Kxx Kyy)")
+            log.warning(message)
+            self.stats.warnings.append(message)
+        self._solvers = {}
+        return True
+
+    def _solver(self, scale: float):
+        """A solve function for (scale·C/dt + θA) with θ = 1/2 for Crank–Nicolson, else 1."""
+        key = scale
+        if key not in self._solvers:
+            theta = 0.5 if self.scheme == "crank-nicolson" else 1.0
+            matrix = (sp.diags(scale * self.capacity / self.dt)
+                      + theta * self.operator.matrix).tocsc()
+            t0 = time.perf_counter()
+            if self.linear_solver == "splu":
+                self._solvers[key] = spla.splu(matrix).solve
+            else:
+                self._solvers[key] = _krylov(matrix, symmetric=not np.any(self.conductivity[:, 2]))
+            self.stats.factorizations += 1
+            self.stats.time_factorization += time.perf_counter() - t0
+        return self._solvers[key]
+
+    # ------------------------------------------------------------------ stepping
+    def step(self) -> np.ndarray:
+        """Advance one step; returns the new temperature (K, [n])."""
+        t0 = time.perf_counter()
+        c_dt = self.capacity / self.dt
+        b = self.operator.source + self.volume_source
+        t_now = self.temperature
+        if self.scheme == "euler" or (self.scheme == "bdf2" and self._previous is None):
+            t_next = self._solver(1.0)(c_dt * t_now + b)
+        elif self.scheme == "bdf2":
+            t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.5 * self._previous) + b)
+        else:
+            rhs = c_dt * t_now - 0.5 * (self.operator.matrix @ t_now) + b
+            t_next = self._solver(1.0)(rhs)
+        self._previous, self.temperature = t_now, t_next
+        self.time += self.dt
+        self.stats.steps += 1
+        self.stats.time_steps += time.perf_counter() - t0
+        if not np.all(np.isfinite(t_next)):
+            raise FloatingPointError(f"non-finite temperature at t = {self.time} s")
+        return t_next
+
+    def set_capacity(self, rho_cp) -> bool:
+        """Use a new ρ c_p field (J/(m³·K)); re-factorizes only if it changed."""
+        capacity = np.broadcast_to(np.asarray(rho_cp, dtype=float), (self.grid.n,)) \
+            * self.grid.volumes
+        if np.array_equal(capacity, self.capacity):
+            return False
+        if not np.all(np.isfinite(capacity)) or np.any(capacity <= 0):
+            raise ValueError("rho_cp must be finite and > 0 J/(m³·K) in every cell")
+        self.capacity = capacity
+        self._solvers = {}
+        return True
+
+    def stored_heat(self, reference: np.ndarray) -> float:
+        """Σ C (T − T_ref), J per metre of depth."""
+        return float(self.capacity @ (self.temperature - reference))
+
+    def mean_temperature(self) -> float:
+        """Volume-weighted mean temperature, K."""
+        v = self.grid.volumes
+        return float(v @ self.temperature / v.sum())
+
+
+def solve_steady(grid: Grid, conductivity, bcs: dict[str, BoundaryCondition],
+                 heat_source=0.0) -> np.ndarray:
+    """Steady state A T = b + q V (K, [n]); q the heat source, W/m³ ([n] or scalar)."""
+    operator = assemble(grid, conductivity, bcs)
+    q = np.broadcast_to(np.asarray(heat_source, dtype=float), (grid.n,)) * grid.volumes
+    return spla.spsolve(operator.matrix.tocsc(), operator.source + q)
+
+
+def _krylov(matrix: sp.csc_matrix, symmetric: bool):
+    ilu = spla.spilu(matrix, drop_tol=1e-5, fill_factor=10)
+    pre = spla.LinearOperator(matrix.shape, ilu.solve)
+    method = spla.cg if symmetric else spla.bicgstab
+
+    def solve(rhs):
+        x, info = method(matrix, rhs, M=pre, rtol=1e-12, atol=0.0, maxiter=1000)
+        if info != 0:
+            raise RuntimeError(f"{method.__name__} did not converge (info {info})")
+        return x
+
+    return solve
