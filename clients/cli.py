@@ -18,6 +18,7 @@ Command = Callable[[argparse.Namespace], dict]
 
 def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.dem import cli as dem_cli
+    from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.services.rve import cli as rve_cli
 
     parser = argparse.ArgumentParser(
@@ -26,7 +27,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logs on stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     rve_cli.register(sub)
-    dem_cli.register(sub)
+    bench = dem_cli.register(sub)
+    fvm_cli.register(sub, bench)
     return parser
 
 

@@ -6,7 +6,8 @@ import argparse
 import numpy as np
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """Add the bench subcommands; returns the ``bench`` group for other components."""
     from grainheat.clients.cli import add_json_flag
 
     bench = sub.add_parser("bench", help="benchmarks").add_subparsers(
@@ -28,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="seconds also integrated explicitly to compare (default 100)")
     add_json_flag(h)
     h.set_defaults(func=cmd_bench_heat)
+    return bench
 
 
 def cmd_bench_dem(args: argparse.Namespace) -> dict:

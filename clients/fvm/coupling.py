@@ -1,0 +1,157 @@
+"""The online coupling loop: keep the FVM's tensor field in step with the microstructure.
+
+A provider maps per-cell inputs — porosity η, fabric F = (Fxx, Fyy, Fxy) and the material
+conductivity k — to the cell's conductivity tensor K = (Kxx, Kyy, Kxy) in W/(m·K)
+(SPEC.md §0: K = k·K̃). At every online update the loop sends the provider only the cells
+whose inputs changed since the last update, re-assembles and re-factorizes only when K (or
+ρc_p) changed, and counts queries, cells sent, factorizations and the time in each.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from .solver import TransientSolver
+
+
+@dataclass(frozen=True)
+class Microstructure:
+    """Per-cell inputs: porosity [n], fabric [n, 3] (Fxx, Fyy, Fxy), k W/(m·K) [n]."""
+
+    porosity: np.ndarray
+    fabric: np.ndarray
+    conductivity: np.ndarray
+
+    @classmethod
+    def build(cls, n: int, porosity, fabric, conductivity) -> "Microstructure":
+        """Broadcast inputs; a scalar fabric f means F = diag((1 + f)/2, (1 − f)/2)."""
+        eta = np.broadcast_to(np.asarray(porosity, float), (n,)).copy()
+        fab = np.asarray(fabric, float)
+        if fab.ndim == 0 or (fab.ndim == 1 and fab.shape[0] == n and n != 3):
+            f = np.broadcast_to(fab, (n,))
+            fab = np.column_stack([(1 + f) / 2, (1 - f) / 2, np.zeros(n)])
+        fab = np.broadcast_to(fab, (n, 3)).copy()
+        k = np.broadcast_to(np.asarray(conductivity, float), (n,)).copy()
+        micro = cls(eta, fab, k)
+        micro.check()
+        return micro
+
+    def check(self) -> None:
+        bad = ~np.isfinite(self.porosity) | (self.porosity <= 0) | (self.porosity >= 1)
+        if np.any(bad):
+            raise ValueError(f"porosity must be in (0, 1); not in cells "
+                             f"{np.nonzero(bad)[0][:10].tolist()}")
+        if not np.all(np.isfinite(self.fabric)):
+            raise ValueError("fabric must be finite")
+        if np.any(~np.isfinite(self.conductivity) | (self.conductivity <= 0)):
+            raise ValueError("material conductivity k must be finite and > 0 W/(m·K)")
+
+    @property
+    def scalar_fabric(self) -> np.ndarray:
+        """f = Fxx − Fyy, [n]."""
+        return self.fabric[:, 0] - self.fabric[:, 1]
+
+    def changed_cells(self, other: "Microstructure | None") -> np.ndarray:
+        """Cells whose inputs differ from ``other`` (all cells if there is none)."""
+        if other is None:
+            return np.arange(self.porosity.size)
+        diff = ((self.porosity != other.porosity) | np.any(self.fabric != other.fabric, axis=1)
+                | (self.conductivity != other.conductivity))
+        return np.nonzero(diff)[0]
+
+
+class ConductivityProvider(Protocol):
+    """Maps the inputs of some cells to their K = (Kxx, Kyy, Kxy), W/(m·K), [m, 3]."""
+
+    def conductivity(self, cells: np.ndarray, porosity: np.ndarray, fabric: np.ndarray,
+                     k: np.ndarray) -> np.ndarray: ...
+
+
+class FieldProvider:
+    """A given tensor field (e.g. directly homogenized from a DEM): K per cell, [n, 3]."""
+
+    def __init__(self, field: np.ndarray):
+        self.field = np.asarray(field, dtype=float)
+
+    def conductivity(self, cells, porosity, fabric, k):
+        return self.field[cells]
+
+
+class FunctionProvider:
+    """K from a Python function ``fn(porosity [m], fabric [m, 3], k [m]) -> K [m, 3]``."""
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    def conductivity(self, cells, porosity, fabric, k):
+        return np.asarray(self.fn(porosity, fabric, k), dtype=float)
+
+
+@dataclass
+class CouplingReport:
+    """What the online loop did."""
+
+    updates: int = 0
+    queries: int = 0
+    cells_sent: int = 0
+    time_query: float = 0.0
+    sent_per_update: list = field(default_factory=list)
+
+
+def rho_cp_of(micro: Microstructure, density: float, heat_capacity: float) -> np.ndarray:
+    """Effective inertia ρc_p = ρs c_ps (1 − η), J/(m³·K) (SPEC.md §5, air neglected)."""
+    return density * heat_capacity * (1.0 - micro.porosity)
+
+
+class OnlineCoupling:
+    """Keeps ``solver``'s K (and ρc_p) in step with a microstructure via ``provider``."""
+
+    def __init__(self, solver: TransientSolver, provider: ConductivityProvider,
+                 density: float, heat_capacity: float):
+        self.solver, self.provider = solver, provider
+        self.density, self.heat_capacity = density, heat_capacity
+        self.current: Microstructure | None = None
+        self.field = np.array(solver.conductivity)
+        self.report = CouplingReport()
+
+    @classmethod
+    def start(cls, provider: ConductivityProvider, micro: Microstructure, density: float,
+              heat_capacity: float, **solver_args) -> "OnlineCoupling":
+        """Query every cell once, then build the solver on that field (one assembly)."""
+        cells = np.arange(micro.porosity.size)
+        t0 = time.perf_counter()
+        k = np.asarray(provider.conductivity(cells, micro.porosity, micro.fabric,
+                                             micro.conductivity), dtype=float)
+        elapsed = time.perf_counter() - t0
+        solver = TransientSolver(rho_cp=rho_cp_of(micro, density, heat_capacity),
+                                 conductivity=k, **solver_args)
+        loop = cls(solver, provider, density, heat_capacity)
+        loop.current = micro
+        loop.report = CouplingReport(updates=1, queries=1, cells_sent=cells.size,
+                                     time_query=elapsed, sent_per_update=[int(cells.size)])
+        return loop
+
+    def update(self, micro: Microstructure) -> int:
+        """Apply a microstructure; returns the number of cells sent to the provider."""
+        cells = micro.changed_cells(self.current)
+        self.report.updates += 1
+        self.report.sent_per_update.append(int(cells.size))
+        if cells.size:
+            t0 = time.perf_counter()
+            k = self.provider.conductivity(cells, micro.porosity[cells], micro.fabric[cells],
+                                           micro.conductivity[cells])
+            self.report.time_query += time.perf_counter() - t0
+            self.report.queries += 1
+            self.report.cells_sent += int(cells.size)
+            k = np.asarray(k, dtype=float)
+            if k.shape != (cells.size, 3) or not np.all(np.isfinite(k)):
+                raise ValueError(f"the provider returned {k.shape} (finite: "
+                                 f"{bool(np.all(np.isfinite(k)))}), expected ({cells.size}, 3)")
+            self.field[cells] = k
+            self.solver.set_conductivity(self.field)
+            self.solver.set_capacity(rho_cp_of(micro, self.density, self.heat_capacity))
+        self.current = micro
+        return int(cells.size)
