@@ -40,6 +40,9 @@ from .operators import SIDES, BoundaryCondition
 Table = list[list[float]]
 
 
+CHUNK_STEPS = 1000  # steps per compiled call between progress updates
+
+
 class SceneError(ValueError):
     """A scene file is malformed or inconsistent; the message names the field."""
 
@@ -243,27 +246,26 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None) 
     change_steps = [int(round(e.time / scene.time.dt)) for e in schedule]
     out_steps = {int(round(t / scene.time.dt)): t for t in scene.output["times"]}
     probes = {p.name: grid.nearest_cell(p.x, p.y) for p in scene.probes}
-    probe_series = {name: np.empty(n_steps + 1) for name in probes}
+    cells = np.array(list(probes.values()), dtype=np.int64)
+    probe_table = np.empty((n_steps + 1, cells.size))
     mean_series = np.empty(n_steps + 1)
-    snapshots = {}
-
-    def record(step):
-        for name, cell in probes.items():
-            probe_series[name][step] = solver.temperature[cell]
-        mean_series[step] = solver.mean_temperature()
-        if step in out_steps:
-            snapshots[out_steps[step]] = solver.temperature.copy()
-
-    record(0)
-    next_change = 0
-    for step in range(1, n_steps + 1):
-        while next_change < len(schedule) and change_steps[next_change] <= step - 1:
-            loop.update(microstructure_of(schedule[next_change], grid, mat.conductivity, base))
-            next_change += 1
-        solver.step()
-        record(step)
+    probe_table[0], mean_series[0] = solver.temperature[cells], solver.mean_temperature()
+    snapshots = {out_steps[0]: solver.temperature.copy()} if 0 in out_steps else {}
+    # march between online updates, in chunks for the progress bar
+    bounds = sorted({0, n_steps, *[s for s in change_steps if 0 <= s < n_steps],
+                     *range(0, n_steps, CHUNK_STEPS)})
+    pending = list(zip(change_steps, schedule))
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        while pending and pending[0][0] <= a:
+            loop.update(microstructure_of(pending.pop(0)[1], grid, mat.conductivity, base))
+        wanted = [s - a for s in out_steps if a < s <= b]
+        rec = solver.march(b - a, cells, wanted)
+        probe_table[a + 1:b + 1], mean_series[a + 1:b + 1] = rec["probes"], rec["mean"]
+        for k, s in enumerate(sorted(wanted)):
+            snapshots[out_steps[s + a]] = rec["snapshots"][k]
         if progress is not None:
-            progress(1)
+            progress(b - a)
+    probe_series = {name: probe_table[:, c] for c, name in enumerate(probes)}
     times = np.arange(n_steps + 1) * scene.time.dt
     profiles = {p.name: _profile(grid, p, snapshots) for p in scene.profiles}
     result = {

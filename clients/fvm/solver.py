@@ -77,6 +77,7 @@ class TransientSolver:
         self.conductivity = None
         self.operator: Operator | None = None
         self._solvers: dict = {}
+        self._banded = None
         self.set_conductivity(conductivity)
 
     # ------------------------------------------------------------------ K updates
@@ -98,6 +99,7 @@ class TransientSolver:
             log.warning(message)
             self.stats.warnings.append(message)
         self._solvers = {}
+        self._banded = None
         return True
 
     def _solver(self, scale: float):
@@ -148,7 +150,75 @@ class TransientSolver:
             raise ValueError("rho_cp must be finite and > 0 J/(m³·K) in every cell")
         self.capacity = capacity
         self._solvers = {}
+        self._banded = None
         return True
+
+    def march(self, n_steps: int, probe_cells=(), snapshot_steps=()) -> dict:
+        """Advance ``n_steps`` steps, recording after each step the probe cells and the mean
+        temperature, and the whole field after the (1-based) ``snapshot_steps``.
+
+        Implicit Euler with a strictly diagonally dominant, narrow-band matrix (diagonal K)
+        runs in one compiled call (:mod:`.banded`); anything else steps with :meth:`step`.
+        Returns {"probes": [n_steps, p], "mean": [n_steps], "snapshots": [k, n]}.
+        """
+        probe_cells = np.asarray(probe_cells, dtype=np.int64)
+        snapshot_steps = np.asarray(sorted(snapshot_steps), dtype=np.int64)
+        banded = self._banded_factor()
+        t0 = time.perf_counter()
+        if banded is None:
+            probes = np.empty((n_steps, probe_cells.size))
+            mean = np.empty(n_steps)
+            snapshots = np.empty((snapshot_steps.size, self.grid.n))
+            wanted = {int(s): k for k, s in enumerate(snapshot_steps)}
+            for step in range(n_steps):
+                self.step()
+                probes[step] = self.temperature[probe_cells]
+                mean[step] = self.mean_temperature()
+                if step + 1 in wanted:
+                    snapshots[wanted[step + 1]] = self.temperature
+            return {"probes": probes, "mean": mean, "snapshots": snapshots}
+        from .banded import march
+
+        perm, inverse, lu, width = banded
+        temperature = self.temperature[perm].copy()
+        probes = np.empty((n_steps, probe_cells.size))
+        mean = np.empty(n_steps)
+        snapshots = np.empty((snapshot_steps.size, self.grid.n))
+        march(n_steps, lu, width, (self.capacity / self.dt)[perm],
+              (self.operator.source + self.volume_source)[perm], temperature,
+              inverse[probe_cells], self.grid.volumes[perm], probes, mean, snapshot_steps,
+              snapshots)
+        self._previous = None
+        self.temperature = temperature[inverse]
+        self.time += n_steps * self.dt
+        self.stats.steps += n_steps
+        self.stats.time_steps += time.perf_counter() - t0
+        if not np.all(np.isfinite(self.temperature)):
+            raise FloatingPointError(f"non-finite temperature at t = {self.time} s")
+        return {"probes": probes, "mean": mean, "snapshots": snapshots[:, inverse]}
+
+    def _banded_factor(self):
+        """(perm, inverse, LU band, width) for the fast path, or None where it does not apply."""
+        if self.scheme != "euler" or self.linear_solver != "splu":
+            return None
+        if self._banded is None:
+            from .banded import band_lu, bandwidth_order, strictly_diagonally_dominant, to_band
+
+            grid = self.grid
+            width = min(grid.nx, grid.ny) + (1 if np.any(self.conductivity[:, 2]) else 0)
+            matrix = sp.diags(self.capacity / self.dt) + self.operator.matrix
+            if width > 64 or not strictly_diagonally_dominant(matrix):
+                self._banded = False
+                return None
+            t0 = time.perf_counter()
+            perm = bandwidth_order(grid.nx, grid.ny)
+            inverse = np.argsort(perm)
+            band = to_band(matrix.tocsr()[perm][:, perm], width)
+            band_lu(band, width)
+            self._banded = (perm, inverse, band, width)
+            self.stats.factorizations += 1
+            self.stats.time_factorization += time.perf_counter() - t0
+        return self._banded or None
 
     def stored_heat(self, reference: np.ndarray) -> float:
         """Σ C (T − T_ref), J per metre of depth."""
