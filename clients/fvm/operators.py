@@ -11,9 +11,11 @@ Face rules (stated choices):
 * Cross part (K_xy ≠ 0): the tangential gradient at a face is the mean of the two cells'
   central differences (one-sided at insulated or flux sides, using the wall value at
   fixed-temperature sides), times the distance-weighted mean of K_xy. Second order on smooth
-  fields; the stencil then has nine points and is not an M-matrix in general: the assembly
-  reports where its off-diagonals have the wrong sign (:attr:`Operator.monotone`), and the
-  solver warns there.
+  fields; the stencil then has nine points, and for any K_xy ≠ 0 two of its corner couplings
+  have the wrong sign (≈ |K_xy|/4 of a face coupling each), so it is not an M-matrix and the
+  discrete maximum principle is not guaranteed. The assembly reports the cells concerned and
+  the worst ratio of positive couplings to the diagonal (:attr:`Operator.positive_coupling`);
+  the solver warns. Overshoots stay small while |K_xy| ≪ √(K_xx K_yy) (tests/fvm).
 * Boundaries, per side: ``temperature`` (fixed T̄, uniform along the side: normal two-point
   flux over the half cell, tangential gradient zero), ``flux`` (q̄ in W/m² into the domain) or
   ``insulated``.
@@ -62,6 +64,7 @@ class Operator:
     flux_inflow: float  # W, from the flux sides
     monotone: bool
     wrong_sign_cells: np.ndarray  # cells with a positive off-diagonal coupling
+    positive_coupling: float  # max over rows of Σ positive off-diagonals / diagonal
 
     def boundary_heat_flow(self, temperature: np.ndarray) -> float:
         """Heat flowing in through the boundary at this temperature field, W (per m depth)."""
@@ -206,12 +209,16 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
     matrix.eliminate_zeros()
     off = matrix - sp.diags(matrix.diagonal())
     scale = np.abs(matrix.diagonal()).max()
-    wrong = np.unique(off.tocoo().row[off.tocoo().data > 1e-12 * scale])
+    coo = off.tocoo()
+    positive = coo.data > 1e-12 * scale
+    wrong = np.unique(coo.row[positive])
+    row_positive = np.bincount(coo.row[positive], coo.data[positive], n)
+    worst = float(np.max(row_positive / matrix.diagonal())) if wrong.size else 0.0
     cat = (lambda parts, dtype=float: np.concatenate(parts) if parts else np.zeros(0, dtype))
     return Operator(matrix=matrix, source=source, boundary_conductance=cat(b_cond),
                     boundary_cell=cat(b_cell, np.int64).astype(np.int64),
                     boundary_temperature=cat(b_temp), flux_inflow=flux_in,
-                    monotone=wrong.size == 0, wrong_sign_cells=wrong)
+                    monotone=wrong.size == 0, wrong_sign_cells=wrong, positive_coupling=worst)
 
 
 def _difference(p: np.ndarray, e: np.ndarray, n: int) -> sp.csr_matrix:

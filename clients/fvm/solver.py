@@ -92,10 +92,10 @@ class TransientSolver:
         self.stats.assemblies += 1
         self.stats.time_assembly += time.perf_counter() - t0
         if not self.operator.monotone:
-            message = (f"the conductivity field makes the scheme non-monotone in "
-                       f"{self.operator.wrong_sign_cells.size} cells (positive off-diagonal "
-                       "couplings from K_xy): the solution may overshoot its bounds there; "
-                       "refine the grid or reduce |K_xy| relative to sqrt(Kxx Kyy)")
+            message = (f"K_xy makes the scheme non-monotone in "
+                       f"{self.operator.wrong_sign_cells.size} cells (positive couplings up to "
+                       f"{self.operator.positive_coupling:.2%} of the diagonal): the solution "
+                       "may overshoot its bounds there, the more as |K_xy| nears sqrt(Kxx Kyy)")
             log.warning(message)
             self.stats.warnings.append(message)
         self._solvers = {}
