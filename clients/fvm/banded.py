@@ -51,24 +51,50 @@ def band_lu(band, width):
                 band[i, w + j - i] -= factor * band[k, w + j - k]
 
 
-@njit(cache=True, inline="always", fastmath=True)
-def _band_solve(lu, width, x):
+@njit(cache=True)
+def split_factors(lu, width):
+    """Column-wise copies of the LU band for axpy-form substitutions.
+
+    Returns (lower [n, w]: lower[k, m] = L[k + 1 + m, k]; upper [n, w]: upper[i, m] =
+    U[i − 1 − m, i]; inverse diagonal [n]). Entries outside the matrix are 0.
+    """
     n = lu.shape[0]
     w = width
+    lower = np.zeros((n, w))
+    upper = np.zeros((n, w))
+    inv_diag = np.empty(n)
     for i in range(n):
-        s = x[i]
-        for k in range(max(0, i - w), i):
-            s -= lu[i, w + k - i] * x[k]
-        x[i] = s
+        inv_diag[i] = 1.0 / lu[i, w]
+        for m in range(w):
+            r = i + 1 + m
+            if r < n:
+                lower[i, m] = lu[r, w + i - r]
+            r = i - 1 - m
+            if r >= 0:
+                upper[i, m] = lu[r, w + i - r]
+    return lower, upper, inv_diag
+
+
+@njit(cache=True, inline="always")
+def _band_solve(lower, upper, inv_diag, x):
+    """Solve L U x = rhs in place (x holds rhs): column-oriented, contiguous axpys."""
+    n = x.shape[0]
+    w = lower.shape[1]
+    for k in range(n):
+        xk = x[k]
+        top = min(w, n - 1 - k)
+        for m in range(top):
+            x[k + 1 + m] -= lower[k, m] * xk
     for i in range(n - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, min(i + w + 1, n)):
-            s -= lu[i, w + j - i] * x[j]
-        x[i] = s / lu[i, w]
+        xi = x[i] * inv_diag[i]
+        x[i] = xi
+        top = min(w, i)
+        for m in range(top):
+            x[i - 1 - m] -= upper[i, m] * xi
 
 
-@njit(cache=True, fastmath=True)
-def march(n_steps, lu, width, c_dt, source, temperature, probes, weights,
+@njit(cache=True)
+def march(n_steps, lower, upper, inv_diag, c_dt, source, temperature, probes, weights,
           probe_out, mean_out, snapshot_steps, snapshots):
     """Implicit-Euler steps T ← (C/dt + A)⁻¹ (C/dt T + b), all in permuted order.
 
@@ -83,7 +109,7 @@ def march(n_steps, lu, width, c_dt, source, temperature, probes, weights,
     for step in range(n_steps):
         for i in range(n):
             rhs[i] = c_dt[i] * temperature[i] + source[i]
-        _band_solve(lu, width, rhs)
+        _band_solve(lower, upper, inv_diag, rhs)
         mean = 0.0
         for i in range(n):
             temperature[i] = rhs[i]

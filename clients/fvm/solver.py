@@ -179,12 +179,12 @@ class TransientSolver:
             return {"probes": probes, "mean": mean, "snapshots": snapshots}
         from .banded import march
 
-        perm, inverse, lu, width = banded
+        perm, inverse, lower, upper, inv_diag = banded
         temperature = self.temperature[perm].copy()
         probes = np.empty((n_steps, probe_cells.size))
         mean = np.empty(n_steps)
         snapshots = np.empty((snapshot_steps.size, self.grid.n))
-        march(n_steps, lu, width, (self.capacity / self.dt)[perm],
+        march(n_steps, lower, upper, inv_diag, (self.capacity / self.dt)[perm],
               (self.operator.source + self.volume_source)[perm], temperature,
               inverse[probe_cells], self.grid.volumes[perm], probes, mean, snapshot_steps,
               snapshots)
@@ -198,11 +198,12 @@ class TransientSolver:
         return {"probes": probes, "mean": mean, "snapshots": snapshots[:, inverse]}
 
     def _banded_factor(self):
-        """(perm, inverse, LU band, width) for the fast path, or None where it does not apply."""
+        """(perm, inverse, lower, upper, 1/diag) for the fast path, or None where it does not apply."""
         if self.scheme != "euler" or self.linear_solver != "splu":
             return None
         if self._banded is None:
-            from .banded import band_lu, bandwidth_order, strictly_diagonally_dominant, to_band
+            from .banded import (band_lu, bandwidth_order, split_factors,
+                                 strictly_diagonally_dominant, to_band)
 
             grid = self.grid
             width = min(grid.nx, grid.ny) + (1 if np.any(self.conductivity[:, 2]) else 0)
@@ -215,7 +216,7 @@ class TransientSolver:
             inverse = np.argsort(perm)
             band = to_band(matrix.tocsr()[perm][:, perm], width)
             band_lu(band, width)
-            self._banded = (perm, inverse, band, width)
+            self._banded = (perm, inverse, *split_factors(band, width))
             self.stats.factorizations += 1
             self.stats.time_factorization += time.perf_counter() - t0
         return self._banded or None
