@@ -19,6 +19,7 @@ Command = Callable[[argparse.Namespace], dict]
 def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.dem import cli as dem_cli
     from grainheat.clients.fvm import cli as fvm_cli
+    from grainheat.clients.scenes import uniform_bed
     from grainheat.services.rve import cli as rve_cli
 
     parser = argparse.ArgumentParser(
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     rve_cli.register(sub)
     bench = dem_cli.register(sub)
     fvm_cli.register(sub, bench)
+    uniform_bed.register(sub)
     return parser
 
 

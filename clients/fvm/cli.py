@@ -18,6 +18,11 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
                      help="folder for series.csv, profiles.json, maps (PNG) and VTK files")
     add_json_flag(run)
     run.set_defaults(func=cmd_run)
+    b = bench.add_parser("fvm", help="the 80 × 16, 5000-step scene of SPEC.md §6 (isotropic "
+                                     "baseline): time per step and in each part")
+    b.add_argument("--repeats", type=int, default=3, help="in-process repeats (median)")
+    add_json_flag(b)
+    b.set_defaults(func=cmd_bench)
 
 
 def cmd_run(args: argparse.Namespace) -> dict:
@@ -28,3 +33,20 @@ def cmd_run(args: argparse.Namespace) -> dict:
     with tqdm(total=steps, desc="fvm", unit="step", unit_scale=True, leave=False,
               mininterval=0.5) as bar:
         return run_scene(scene, base, args.out, progress=bar.update)
+
+
+def cmd_bench(args: argparse.Namespace) -> dict:
+    import statistics
+
+    from .scene import load_scene, run_scene
+
+    scene_file = Path(__file__).resolve().parents[1] / "scenes" / "baseline_isotropic.toml"
+    scene, base = load_scene(scene_file)
+    runs = [run_scene(scene, base) for _ in range(max(1, args.repeats) + 1)][1:]  # 1st warms
+    per_step = [r["solver"]["time_per_step_s"] for r in runs]
+    return {"scene": str(scene_file), "cells": runs[0]["cells"], "steps": runs[0]["steps"],
+            "median_time_per_step_s": statistics.median(per_step),
+            "median_run_s": statistics.median(r["wall_time_s"] for r in runs),
+            "factorization_s": runs[-1]["solver"]["time_factorization_s"],
+            "assembly_s": runs[-1]["solver"]["time_assembly_s"],
+            "mean_temperature_at_5000_s_k": runs[-1]["mean_temperature_k"]["5000"]}

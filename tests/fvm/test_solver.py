@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from grainheat.clients.fvm.analytic import slab_temperature
 from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.fvm.operators import BoundaryCondition as BC
 from grainheat.clients.fvm.solver import SCHEMES, TransientSolver, solve_steady
@@ -17,13 +18,8 @@ T_HOT = 100.0
 SLAB = {"left": BC(), "right": BC(), "top": BC(), "bottom": BC("temperature", T_HOT)}
 
 
-def slab_exact(y, t, terms=400):
-    """Fixed T_HOT at y = 0, insulated y = L, T(0) = 0: the Fourier series."""
-    total = np.zeros_like(y)
-    for m in range(terms):
-        lam = (2 * m + 1) * math.pi / (2 * L)
-        total += 4 / ((2 * m + 1) * math.pi) * np.sin(lam * y) * math.exp(-ALPHA * lam**2 * t)
-    return T_HOT * (1 - total)
+def slab_exact(y, t):
+    return slab_temperature(y, t, L, ALPHA, T_HOT)
 
 
 def slab_run(ny, dt, t_end=2000.0, scheme="euler"):

@@ -1,0 +1,67 @@
+"""The uniform-bed scene: one RVE's homogenized K drives the macroscale FVM.
+
+The most complete pipeline until the surrogate lands (SPEC.md §0, "without ML"): make one
+RVE by wall compression (SPEC.md §3), homogenize K = k·K̃ (Eq. 17) and its porosity, then
+heat the validation box of SPEC.md §6 (80 × 16 cells, bottom at 100 K, other sides
+insulated, dt = 1 s, 5000 s) filled uniformly with that microstructure.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
+                                         run_scene)
+from grainheat.services.rve.cli import PhaseBar, make_spec
+from grainheat.services.rve.protocol import run_rve
+
+BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from grainheat.clients.cli import add_json_flag
+
+    scene = sub.add_parser("scene", help="runnable multiscale scenes").add_subparsers(
+        dest="scene_command", required=True, metavar="SCENE")
+    p = scene.add_parser("uniform-bed", help="one RVE's K (directly homogenized) heats the "
+                                             "validation box (80 × 16 FVM, 5000 s)")
+    p.add_argument("--particles", type=int, default=500)
+    p.add_argument("--porosity", type=float, default=0.13)
+    p.add_argument("--ratio", type=float, default=1.0)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--out", type=Path, default=None, help="folder for the RVE and FVM files")
+    add_json_flag(p)
+    p.set_defaults(func=cmd_uniform_bed)
+
+
+def cmd_uniform_bed(args: argparse.Namespace) -> dict:
+    t0 = time.perf_counter()
+    spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
+                     seed=args.seed)
+    bar = PhaseBar(spec.porosity)
+    try:
+        rve = run_rve(spec, progress=bar)
+    finally:
+        bar.close()
+    t_rve = time.perf_counter() - t0
+    h = rve.homogenized
+    k = spec.material.conductivity
+    tensor = {"kxx": k * float(h.conductivity[0, 0]), "kyy": k * float(h.conductivity[1, 1]),
+              "kxy": k * float(h.conductivity[0, 1])}
+    scene, base = load_scene(BASE_SCENE)
+    scene = scene.model_copy(update={
+        "microstructure": MicrostructureSpec(kind="uniform", porosity=h.porosity,
+                                             fabric=h.scalar_fabric),
+        "conductivity": ConductivitySpec(provider="field", **tensor)})
+    fvm = run_scene(scene, base, args.out / "fvm" if args.out else None)
+    result = {"rve": rve.summary(), "conductivity_w_per_m_k": tensor, "fvm": fvm,
+              "wall_time_s": {"rve": t_rve, "fvm": fvm["wall_time_s"],
+                              "total": time.perf_counter() - t0}}
+    if args.out is not None:
+        from grainheat.db.h5 import save_rve
+        from grainheat.services.rve.figures import plot_rve
+
+        result["rve"]["files"] = {"packing": str(save_rve(args.out / "rve.h5", rve)),
+                                  "figure": str(plot_rve(rve, args.out / "rve.png"))}
+    return result
