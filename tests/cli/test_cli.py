@@ -36,3 +36,17 @@ def test_bad_input_is_a_clear_error_without_traceback(args, expect):
     assert expect in out.stderr
     assert "Traceback" not in out.stderr
     assert out.stdout == ""
+
+
+def test_uniform_bed_scene_runs_rve_then_fvm(tmp_path):
+    out = _run("scene", "uniform-bed", "--particles", "40", "--porosity", "0.15", "--out",
+               str(tmp_path), "--json")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    k = result["conductivity_w_per_m_k"]
+    assert k["kxx"] > 0 and k["kyy"] > 0
+    fvm = result["fvm"]
+    assert fvm["cells"] == 1280 and fvm["steps"] == 5000
+    means = [fvm["mean_temperature_k"][t] for t in ("500", "1000", "2000", "5000")]
+    assert 0 < means[0] < means[1] < means[2] < means[3] < 100
+    assert (tmp_path / "rve.png").exists() and (tmp_path / "fvm" / "series.csv").exists()
