@@ -110,7 +110,7 @@ def representativeness(particles: list[int], seeds: int, porosity: float, out: P
 def _markdown(table: list[dict], command: str, wall: float, workers: int) -> str:
     lines = [f"Made by `{command}` ({wall:.0f} s on {workers} processes).", "",
              "| N | seeds | mean K (W/(m·K)) | std K | relative std | mean η | mean abs f |"
-             " converged | wall time per RVE (s, one core) |",
+             " converged | wall time per RVE (s, one of the processes) |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in table:
         lines.append(f"| {r['particles']} | {r['seeds']} | {r['mean_k']:.3f} | {r['std_k']:.3f} | "
