@@ -3,7 +3,7 @@
 1. Scaling: square-ish grids of 10³…10⁶ cells (aspect 5:1 like the validation box), diagonal
    K, implicit Euler, 20 steps: assembly + factorization time, time per step, peak memory
    (each size in its own process; ru_maxrss). Linear solver: the banded fast path where it
-   applies (bandwidth ≤ 64), SuperLU beyond, and ILU-preconditioned CG at 10⁶ cells.
+   applies (bandwidth ≤ 64), SuperLU beyond, and AMG-preconditioned CG (pyamg) at 10⁶ cells.
 2. Error against cost on the 1D slab (fixed bottom, insulated top, series solution) at
    t = 2000 s: grid refinement (BDF2, dt = 0.5 s) and time-step refinement (implicit Euler,
    256 cells).
@@ -84,7 +84,7 @@ def main() -> None:
         return
     rows = []
     for nx, ny in SIZES:
-        kinds = ["splu"] if nx * ny < 500_000 else ["cg"]
+        kinds = ["splu"] if nx * ny < 500_000 else ["amg"]
         for kind in kinds:
             out = subprocess.run([sys.executable, __file__, "--one", str(nx), str(ny), kind],
                                  capture_output=True, text=True, check=True)

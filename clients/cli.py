@@ -11,8 +11,6 @@ import logging
 import sys
 from typing import Callable
 
-from grainheat.services.dem.params import ParameterError
-
 Command = Callable[[argparse.Namespace], dict]
 
 
@@ -20,7 +18,9 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.dem import cli as dem_cli
     from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.clients.scenes import uniform_bed
+    from grainheat.db import cli as db_cli
     from grainheat.services.rve import cli as rve_cli
+    from grainheat.services.worker import cli as worker_cli
 
     parser = argparse.ArgumentParser(
         prog="grainheat",
@@ -31,6 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = dem_cli.register(sub)
     fvm_cli.register(sub, bench)
     uniform_bed.register(sub)
+    worker_cli.register(sub)
+    db_cli.register(sub)
     return parser
 
 
@@ -46,11 +48,20 @@ def main(argv: list[str] | None = None) -> int:
                         stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
     try:
         result = args.func(args)
-    except (ParameterError, ValueError) as err:
+    except ValueError as err:  # bad input: ParameterError, SceneError, ... (exit code 2)
         print(f"grainheat: error: {err}", file=sys.stderr)
         return 2
     except RuntimeError as err:
         print(f"grainheat: failed: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("grainheat: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # noqa: BLE001 - a bug: one line, the traceback with -v
+        if args.verbose:
+            raise
+        print(f"grainheat: internal error: {type(err).__name__}: {err} (run with -v for the "
+              "traceback)", file=sys.stderr)
         return 1
     if getattr(args, "json", False):
         print(json.dumps(result, default=_jsonable))

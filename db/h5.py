@@ -14,6 +14,7 @@ end, so a crash never leaves a half-written group under the real name.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import h5py
@@ -54,6 +55,16 @@ def save_rve(path: Path, result, name: str = "rve") -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with h5py.File(path, "a") as f:
         write_rve(f, name, result)
+    return path
+
+
+def write_rve_file(path: Path, result, name: str = "rve") -> Path:
+    """Write one RVE as a whole file, atomically (temporary name, then rename)."""
+    path = Path(path)
+    partial = path.with_name(path.name + ".partial")
+    with h5py.File(partial, "w") as f:
+        write_rve(f, name, result)
+    os.replace(partial, path)
     return path
 
 

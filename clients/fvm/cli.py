@@ -4,8 +4,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tqdm import tqdm
-
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
     from grainheat.clients.cli import add_json_flag
@@ -26,6 +24,8 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 
 
 def cmd_run(args: argparse.Namespace) -> dict:
+    from tqdm import tqdm
+
     from .scene import load_scene, run_scene
 
     scene, base = load_scene(args.scene)

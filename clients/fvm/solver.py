@@ -4,8 +4,9 @@
 order, L-stable, monotone for an M-matrix A), Crank–Nicolson (second order, A-stable, may
 ring at t = 0 on a jump) or BDF2 (second order, L-stable, one Euler start-up step). The
 matrix of each scheme is factorized once (SuperLU) while K and dt stay fixed; a step is one
-back-substitution. For grids too large to factorize, ``linear_solver="cg"`` uses conjugate
-gradients (symmetric A: diagonal K) or BiCGSTAB, preconditioned by incomplete LU.
+back-substitution. For grids too large to factorize, ``linear_solver="amg"`` uses conjugate
+gradients (symmetric A: diagonal K) or GMRES, preconditioned by smoothed-aggregation
+algebraic multigrid (pyamg), warm-started from the last step.
 """
 from __future__ import annotations
 
@@ -53,8 +54,8 @@ class TransientSolver:
                  heat_source=0.0):
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
-        if linear_solver not in ("splu", "cg"):
-            raise ValueError(f"linear_solver must be splu or cg, got {linear_solver!r}")
+        if linear_solver not in ("splu", "amg"):
+            raise ValueError(f"linear_solver must be splu or amg, got {linear_solver!r}")
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0 s, got {dt}")
         self.grid, self.bcs, self.dt, self.scheme = grid, dict(bcs), float(dt), scheme
@@ -239,15 +240,23 @@ def solve_steady(grid: Grid, conductivity, bcs: dict[str, BoundaryCondition],
     return spla.spsolve(operator.matrix.tocsc(), operator.source + q)
 
 
-def _krylov(matrix: sp.csc_matrix, symmetric: bool):
-    ilu = spla.spilu(matrix, drop_tol=1e-5, fill_factor=10)
-    pre = spla.LinearOperator(matrix.shape, ilu.solve)
-    method = spla.cg if symmetric else spla.bicgstab
+def _krylov(matrix: sp.csc_matrix, symmetric: bool, rtol: float = 1e-10):
+    """An AMG-preconditioned Krylov solve (relative residual ``rtol``), warm-started."""
+    import pyamg
+
+    csr = matrix.tocsr()
+    hierarchy = pyamg.smoothed_aggregation_solver(csr, symmetry="symmetric" if symmetric
+                                                  else "nonsymmetric")
+    accel = "cg" if symmetric else "gmres"
+    last = {"x": None}
 
     def solve(rhs):
-        x, info = method(matrix, rhs, M=pre, rtol=1e-12, atol=0.0, maxiter=1000)
-        if info != 0:
-            raise RuntimeError(f"{method.__name__} did not converge (info {info})")
+        residuals = []
+        x = hierarchy.solve(rhs, x0=last["x"], tol=rtol, accel=accel, maxiter=500,
+                            residuals=residuals)
+        if residuals and residuals[-1] > rtol * max(np.linalg.norm(rhs), 1e-300) * 10:
+            raise RuntimeError(f"AMG-{accel} did not converge: residual {residuals[-1]:.3g}")
+        last["x"] = x
         return x
 
     return solve

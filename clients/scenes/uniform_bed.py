@@ -11,11 +11,6 @@ import argparse
 import time
 from pathlib import Path
 
-from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
-                                         run_scene)
-from grainheat.services.rve.cli import PhaseBar, make_spec
-from grainheat.services.rve.protocol import run_rve
-
 BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
 
 
@@ -36,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_uniform_bed(args: argparse.Namespace) -> dict:
+    from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
+                                             run_scene)
+    from grainheat.services.rve.cli import PhaseBar, make_spec
+    from grainheat.services.rve.protocol import run_rve
+
     t0 = time.perf_counter()
     spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
                      seed=args.seed)

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 
 def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     """Add the bench subcommands; returns the ``bench`` group for other components."""
@@ -33,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
 
 
 def cmd_bench_dem(args: argparse.Namespace) -> dict:
+    import numpy as np
+
     from .bench import run_dem_benchmark
 
     packing = np.loadtxt(args.packing) if args.packing else None

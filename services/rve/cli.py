@@ -4,10 +4,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tqdm import tqdm
-
-from ..dem.params import ParameterError, describe_validation_error
-from .protocol import ProtocolSettings, RveSpec, run_rve
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,9 +37,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.set_defaults(func=cmd_representativeness)
 
 
-def make_spec(**values) -> RveSpec:
+def make_spec(**values):
     """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError`."""
     from pydantic import ValidationError
+
+    from ..dem.params import ParameterError, describe_validation_error
+    from .protocol import RveSpec
 
     try:
         return RveSpec(**values)
@@ -55,6 +54,8 @@ class PhaseBar:
     """tqdm bar of steps with the phase and the porosity now / target."""
 
     def __init__(self, target: float, desc: str = "rve"):
+        from tqdm import tqdm
+
         self.target = target
         self.bar = tqdm(desc=desc, unit="step", unit_scale=True, leave=False)
 
@@ -68,6 +69,8 @@ class PhaseBar:
 
 
 def cmd_rve(args: argparse.Namespace) -> dict:
+    from .protocol import run_rve
+
     spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
                      seed=args.seed)
     bar = PhaseBar(spec.porosity)
@@ -87,6 +90,7 @@ def cmd_rve(args: argparse.Namespace) -> dict:
 
 
 def cmd_representativeness(args: argparse.Namespace) -> dict:
+    from .protocol import ProtocolSettings
     from .study import representativeness
 
     if any(n < 10 for n in args.particles) or args.seeds < 1:

@@ -33,6 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..dem.driver import DemSimulation
 from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.thermal import overlap_chords
+from .classify import considered, touches_wall
 from .compression import compression_scene, steps_to_box_porosity
 from .homogenize import Homogenized, contact_pairs, homogenize
 from .hull import HullError
@@ -149,8 +150,7 @@ def measure(sim: DemSimulation, overlap_corrected: bool = False) -> Homogenized:
 
 
 def _considered_share(sim: DemSimulation) -> float:
-    from .classify import considered, touches_wall
-
+    """Share of the disks that are in at least one considered contact."""
     q = sim.particles
     pairs = contact_pairs(q.position, q.radius, sim.list_pairs())
     internal = ~touches_wall(q.position, q.radius, sim.walls.position)

@@ -124,3 +124,15 @@ def test_energy_balance_to_round_off(scheme, rng):
         else:
             stored, expected = c @ (history[n] - history[n - 1]), dt * 0.5 * (inflow[n] + inflow[n - 1])
         assert stored == pytest.approx(expected, rel=1e-10, abs=1e-9 * abs(dt * inflow[1]))
+
+
+def test_amg_solver_matches_direct():
+    """The iterative path (for grids too large to factorize) agrees with SuperLU."""
+    grid = Grid.uniform(1.0, 0.5, 40, 20)
+    k = [5.0, 20.0, 0.0]
+    a = TransientSolver(grid, 2e5, k, SLAB, 0.0, 10.0, scheme="bdf2")
+    b = TransientSolver(grid, 2e5, k, SLAB, 0.0, 10.0, scheme="bdf2", linear_solver="amg")
+    for _ in range(20):
+        a.step()
+        b.step()
+    assert b.temperature == pytest.approx(a.temperature, abs=1e-6)

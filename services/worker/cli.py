@@ -1,0 +1,100 @@
+"""``grainheat campaign plan|run|status`` and ``grainheat worker``."""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from grainheat.clients.cli import add_json_flag
+
+    campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
+        dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")
+    plan = campaign.add_parser("plan", help="enqueue the specs of a preset or a TOML file")
+    source = plan.add_mutually_exclusive_group(required=True)
+    source.add_argument("--preset", choices=["paper"])
+    source.add_argument("--file", type=Path, help="campaign TOML (services/worker/campaign.py)")
+    _db_flag(plan)
+    add_json_flag(plan)
+    plan.set_defaults(func=cmd_plan)
+    run = campaign.add_parser("run", help="run the pending jobs")
+    run.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    run.add_argument("--scheduler", default=None,
+                     help="Dask scheduler address tcp://HOST:PORT ('local': a LocalCluster)")
+    run.add_argument("--max-attempts", type=int, default=3)
+    _db_flag(run)
+    add_json_flag(run)
+    run.set_defaults(func=cmd_run)
+    status = campaign.add_parser("status", help="job counts and failures")
+    _db_flag(status)
+    add_json_flag(status)
+    status.set_defaults(func=cmd_status)
+
+    worker = sub.add_parser("worker", help="start Dask worker processes for a scheduler")
+    worker.add_argument("--scheduler", required=True, help="tcp://HOST:PORT")
+    worker.add_argument("--nworkers", type=int, default=1)
+    worker.set_defaults(func=cmd_worker)
+
+
+def _db_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--db", type=Path, default=None,
+                   help="SQLite file (default: $GRAINHEAT_DB or the shipped db/data/grainheat.sqlite)")
+
+
+def _store(args):
+    from grainheat.db.store import Store, default_db_path
+
+    return Store(args.db or default_db_path())
+
+
+def cmd_plan(args: argparse.Namespace) -> dict:
+    from .campaign import PRESETS, load_campaign
+
+    campaign = PRESETS[args.preset] if args.preset else load_campaign(args.file)
+    specs = campaign.specs()
+    with _store(args) as store:
+        added = store.enqueue(specs, campaign.name)
+        return {"campaign": campaign.name, "specs": len(specs), "added": added,
+                "already_known": len(specs) - added, "db": str(store.path),
+                "counts": store.counts()}
+
+
+def cmd_run(args: argparse.Namespace) -> dict:
+    from tqdm import tqdm
+
+    from .coordinator import run_campaign
+    from .executor import make_executor
+
+    if args.max_attempts < 1 or (args.workers is not None and args.workers < 1):
+        raise ValueError("need --max-attempts >= 1 and --workers >= 1")
+    with _store(args) as store:
+        counts = store.counts()
+        total = sum(counts.values())
+        with tqdm(total=total, initial=counts["done"], desc="campaign", unit="rve") as bar, \
+                make_executor(args.workers, args.scheduler) as (executor, where):
+            failed_count = [0]
+
+            def progress(n, failed):
+                failed_count[0] += int(failed)
+                bar.set_postfix(failed=failed_count[0])
+                bar.update(n)
+
+            result = run_campaign(store, executor, args.max_attempts, where, progress)
+        result["db"] = str(store.path)
+        return result
+
+
+def cmd_status(args: argparse.Namespace) -> dict:
+    with _store(args) as store:
+        return {"db": str(store.path), "counts": store.counts(), "failures": store.failures()}
+
+
+def cmd_worker(args: argparse.Namespace) -> dict:
+    """Replace this process by ``dask worker`` with one thread per process."""
+    os.environ.update({"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+    argv = [sys.executable, "-m", "distributed.cli.dask_worker", args.scheduler,
+            "--nthreads", "1", "--nworkers", str(args.nworkers), "--no-dashboard"]
+    os.execv(sys.executable, argv)
+    return {}
