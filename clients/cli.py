@@ -19,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.clients.scenes import uniform_bed
     from grainheat.db import cli as db_cli
+    from grainheat.services.training import cli as training_cli
     from grainheat.services.rve import cli as rve_cli
     from grainheat.services.worker import cli as worker_cli
 
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     uniform_bed.register(sub)
     worker_cli.register(sub)
     db_cli.register(sub)
+    training_cli.register(sub)
     return parser
 
 

@@ -1,0 +1,118 @@
+"""The model card and the validity region, torch-free (inference imports this, never torch).
+
+A card is JSON beside the .onnx file: the file's sha256, the dataset hash, the split, the
+metrics, the input ranges and the validity region (bounding box and convex hull of the
+training (η, f) points), the code version and the training settings.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+CARD_VERSION = 1
+
+
+class ModelFileError(ValueError):
+    """A model file or its card is missing, corrupt, or they do not match."""
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class ValidityRegion:
+    """The (η, f) region covered by the training data: a box and a convex hull (CCW)."""
+
+    box_min: np.ndarray  # [2]
+    box_max: np.ndarray  # [2]
+    hull: np.ndarray  # [k, 2], counter-clockwise
+
+    @classmethod
+    def from_points(cls, points: np.ndarray) -> "ValidityRegion":
+        from scipy.spatial import ConvexHull
+
+        points = np.asarray(points, dtype=float)
+        hull = points[ConvexHull(points).vertices]
+        return cls(points.min(axis=0), points.max(axis=0), hull)
+
+    @classmethod
+    def from_card(cls, card: dict) -> "ValidityRegion":
+        v = card["validity"]
+        return cls(np.array(v["box_min"]), np.array(v["box_max"]), np.array(v["hull"]))
+
+    def to_json(self) -> dict:
+        return {"box_min": self.box_min.tolist(), "box_max": self.box_max.tolist(),
+                "hull": self.hull.tolist(), "inputs": ["porosity", "f"]}
+
+    def contains(self, points: np.ndarray, tolerance: float = 1e-12) -> np.ndarray:
+        """Bool [m]: inside the hull (edges included, within ``tolerance``)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        a = self.hull
+        b = np.roll(a, -1, axis=0)
+        edge = b - a  # [k, 2]
+        rel = p[:, None, :] - a[None, :, :]  # [m, k, 2]
+        cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
+        scale = np.linalg.norm(edge, axis=1)[None, :]
+        return np.all(cross >= -tolerance * scale, axis=1)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """Nearest point of the hull for every point outside it (inside points unchanged)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2).copy()
+        outside = ~self.contains(p)
+        if not np.any(outside):
+            return p
+        a = self.hull
+        b = np.roll(a, -1, axis=0)
+        q = p[outside][:, None, :]
+        edge = (b - a)[None]
+        t = np.clip(np.sum((q - a[None]) * edge, axis=2) / np.sum(edge * edge, axis=2), 0, 1)
+        nearest = a[None] + t[..., None] * edge
+        d = np.sum((nearest - q) ** 2, axis=2)
+        p[outside] = nearest[np.arange(q.shape[0]), np.argmin(d, axis=1)]
+        return p
+
+
+def write_card(model_path: Path, card: dict) -> Path:
+    """Write ``<model>.card.json`` with the model file's sha256 filled in."""
+    model_path = Path(model_path)
+    card = {**card, "card_version": CARD_VERSION, "file": model_path.name,
+            "sha256": sha256_file(model_path)}
+    path = card_path(model_path)
+    path.write_text(json.dumps(card, indent=1))
+    return path
+
+
+def card_path(model_path: Path) -> Path:
+    model_path = Path(model_path)
+    return model_path.with_name(model_path.stem + ".card.json")
+
+
+def load_card(model_path: Path) -> dict:
+    """Read and check a model's card: refuses a missing, corrupt or mismatched file."""
+    model_path = Path(model_path)
+    if not model_path.is_file():
+        raise ModelFileError(f"{model_path}: no model file")
+    path = card_path(model_path)
+    try:
+        card = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelFileError(f"{model_path}: no card {path.name} beside it") from None
+    except json.JSONDecodeError as err:
+        raise ModelFileError(f"{path}: not valid JSON ({err})") from None
+    for field in ("sha256", "validity", "metrics", "dataset_sha256"):
+        if field not in card:
+            raise ModelFileError(f"{path}: the card has no '{field}'")
+    actual = sha256_file(model_path)
+    if actual != card["sha256"]:
+        raise ModelFileError(f"{model_path}: sha256 {actual[:12]}… does not match its card's "
+                             f"{card['sha256'][:12]}…; the file is corrupt or not this card's")
+    return card

@@ -1,0 +1,19 @@
+"""Evaluate an exported model with onnxruntime (no torch): for figures and baselines."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def onnx_predictor(path: Path):
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+    def predict(x: np.ndarray) -> np.ndarray:
+        return session.run(None, {"porosity_fabric": np.asarray(x, np.float32)})[0].astype(float)
+
+    return predict

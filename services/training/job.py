@@ -1,0 +1,68 @@
+"""The training job: database → split → fit → ONNX + card → models table (+ figures)."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from grainheat.db.export import dataset, dataset_hash
+from grainheat.db.store import Store
+
+from .card import ValidityRegion, write_card
+from .dataset import split_by_rve
+
+MODEL_NAME = "surrogate.onnx"
+
+
+def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
+                 figures: Path | None = None, validation: float = 0.2) -> dict:
+    from .export import export_onnx, parity_check
+    from .train import train
+
+    t0 = time.perf_counter()
+    data = dataset(store, "rot90")
+    if len(data["key"]) < 10:
+        raise ValueError(f"the database holds {len(data['key']) // 2} RVEs; training needs at "
+                         "least 5")
+    split = split_by_rve(data, validation, seed)
+    result = train(split, seed=seed, epochs=epochs)
+    region = ValidityRegion.from_points(np.vstack([split.x_train, split.x_val]))
+    out = Path(out)
+    model_path = export_onnx(result.model, out / MODEL_NAME)
+    parity = parity_check(result.model, model_path, region.box_min, region.box_max, seed)
+    from grainheat.services.rve.protocol import CODE_VERSION
+
+    card = {
+        "model": "2-16-2 tanh MLP, linear outputs, input scaling inside the graph",
+        "inputs": {"name": "porosity_fabric", "columns": ["porosity", "f"], "dtype": "float32"},
+        "outputs": {"name": "conductivity", "columns": ["kxx_dimensionless",
+                                                        "kyy_dimensionless"]},
+        "input_ranges": {"porosity": [float(region.box_min[0]), float(region.box_max[0])],
+                         "f": [float(region.box_min[1]), float(region.box_max[1])]},
+        "validity": region.to_json(),
+        "dataset_sha256": dataset_hash(data),
+        "database": str(store.path),
+        "split": {"seed": seed, "validation_fraction": validation,
+                  "validation_rves": sorted(set(split.keys_val.tolist())),
+                  "training_rves": int(len(set(split.keys_train.tolist())))},
+        "metrics": result.metrics,
+        "parity": parity,
+        "training": {**result.settings, "wall_time_s": result.wall_time_s},
+        "code_version": {"rve": CODE_VERSION, "training": "train-1"},
+    }
+    path = write_card(model_path, card)
+    from .card import load_card
+
+    card = load_card(model_path)
+    store.add_model(card["sha256"], str(model_path), card["dataset_sha256"], card)
+    files = {"model": str(model_path), "card": str(path)}
+    if figures is not None:
+        from .figures import plot_all
+        from .inference_free import onnx_predictor
+
+        files["figures"] = plot_all(figures, result.history, split, onnx_predictor(model_path),
+                                    region, result.metrics)
+    return {"metrics": result.metrics, "parity": parity, "files": files,
+            "sha256": card["sha256"], "dataset_sha256": card["dataset_sha256"],
+            "training_wall_time_s": result.wall_time_s, "wall_time_s": time.perf_counter() - t0}

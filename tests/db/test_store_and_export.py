@@ -1,0 +1,64 @@
+"""The store's schema and the dataset export (real SQLite files)."""
+import sqlite3
+
+import numpy as np
+import pytest
+
+from grainheat.db.export import dataset, dataset_hash, export
+from grainheat.db.schema import VERSION
+from grainheat.db.store import Store
+from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
+
+
+@pytest.fixture(scope="module")
+def filled(tmp_path_factory):
+    path = tmp_path_factory.mktemp("db") / "db.sqlite"
+    specs = [RveSpec(particles=40, porosity=eta, ratio=ratio, seed=seed,
+                     protocol=ProtocolSettings(wall_speed=0.02))
+             for seed, (eta, ratio) in enumerate([(0.12, 1.0), (0.14, 0.0), (0.13, 0.5)])]
+    with Store(path) as store:
+        store.enqueue(specs, "t")
+        for spec in specs:
+            store.mark_running(spec.key(), "test")
+            store.put_result(run_rve(spec))
+    return path
+
+
+def test_schema_is_versioned_with_foreign_keys(tmp_path):
+    with Store(tmp_path / "db.sqlite") as store:
+        assert store.conn.execute("PRAGMA user_version").fetchone()[0] == VERSION
+        assert store.conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        with pytest.raises(sqlite3.IntegrityError):
+            with store.transaction() as c:
+                c.execute("INSERT INTO jobs (key, status) VALUES ('nope', 'pending')")
+    with Store(tmp_path / "db.sqlite") as store:  # reopening migrates nothing
+        assert store.counts()["pending"] == 0
+
+
+def test_rot90_augmentation_identities_on_every_row(filled):
+    with Store(filled) as store:
+        data = dataset(store, "rot90")
+    n = len(data["key"]) // 2
+    assert n == 3 and np.array_equal(data["key"][:n], data["key"][n:])
+    a, b = slice(0, n), slice(n, 2 * n)
+    assert np.array_equal(data["porosity"][a], data["porosity"][b])
+    assert np.array_equal(data["kxx"][a], data["kyy"][b])
+    assert np.array_equal(data["kyy"][a], data["kxx"][b])
+    assert np.array_equal(data["kxy"][a], -data["kxy"][b])
+    assert np.array_equal(data["f"][a], -data["f"][b])
+    assert np.array_equal(data["fxy"][a], -data["fxy"][b])
+    assert np.allclose(data["f"], data["fxx"] - data["fyy"], atol=1e-15)
+
+
+def test_export_formats_and_hash(filled, tmp_path):
+    with Store(filled) as store:
+        csv = export(store, tmp_path / "d.csv", "csv")
+        npz = export(store, tmp_path / "d.npz", "npz")
+        plain = export(store, tmp_path / "p.csv", "csv", augment="none")
+        h = dataset_hash(dataset(store))
+    assert csv["rows"] == npz["rows"] == 6 and plain["rows"] == 3
+    assert csv["dataset_sha256"] == npz["dataset_sha256"] == h != plain["dataset_sha256"]
+    loaded = np.load(tmp_path / "d.npz")
+    assert loaded["kxx"].shape == (6,)
+    lines = (tmp_path / "d.csv").read_text().splitlines()
+    assert lines[0].startswith("key,rotation,porosity,f") and len(lines) == 7
