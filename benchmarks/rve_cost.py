@@ -24,7 +24,7 @@ def main() -> None:
     args = parser.parse_args()
     from grainheat.services.rve.protocol import RveSpec, run_rve
 
-    run_rve(RveSpec(particles=30, porosity=0.15))  # load the compiled kernels
+    run_rve(RveSpec(particles=60, porosity=0.13))  # load the compiled kernels
     runs = []
     for seed in range(1, args.seeds + 1):
         r = run_rve(RveSpec(particles=500, porosity=0.13, seed=seed)).summary()

@@ -5,6 +5,8 @@ The graph takes raw (η, f) as float32 [batch, 2] ("porosity_fabric") and return
 """
 from __future__ import annotations
 
+import contextlib
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +31,10 @@ def export_onnx(model: Surrogate, path: Path) -> Path:
     model.eval()
     example = torch.zeros((4, 2), dtype=torch.float32)
     batch = torch.export.Dim("batch", min=1)
-    program = torch.onnx.export(model, (example,), input_names=[INPUT], output_names=[OUTPUT],
-                                dynamic_shapes=({0: batch},), dynamo=True)
+    with contextlib.redirect_stdout(sys.stderr):  # the exporter prints; stdout is for --json
+        program = torch.onnx.export(model, (example,), input_names=[INPUT],
+                                    output_names=[OUTPUT], dynamic_shapes=({0: batch},),
+                                    dynamo=True)
     program.save(str(path))
     return path
 

@@ -55,7 +55,7 @@ def train(split: Split, seed: int = 0, epochs: int = 5000, learning_rate: float 
         optimizer.step()
         with torch.no_grad():
             val = float(loss_fn(model(xv), yv))
-        history["train_loss"].append(float(loss))
+        history["train_loss"].append(float(loss.detach()))
         history["val_loss"].append(val)
         if val < best:
             best, best_epoch = val, epoch

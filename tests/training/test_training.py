@@ -45,8 +45,8 @@ def test_validity_region_classifies_known_points():
     region = ValidityRegion.from_points(square)
     assert region.contains([[0.15, 0.0], [0.1, 0.1], [0.2, -0.1]]).tolist() == [True] * 3
     assert region.contains([[0.25, 0.0], [0.15, 0.2], [0.05, -0.2]]).tolist() == [False] * 3
-    assert region.project([[0.25, 0.0]]) == pytest.approx([[0.2, 0.0]])
-    assert region.project([[0.15, 0.05]]) == pytest.approx([[0.15, 0.05]])
+    assert region.project([[0.25, 0.0]]) == pytest.approx(np.array([[0.2, 0.0]]))
+    assert region.project([[0.15, 0.05]]) == pytest.approx(np.array([[0.15, 0.05]]))
 
 
 def test_card_detects_corrupt_and_mismatched_files(tmp_path):
