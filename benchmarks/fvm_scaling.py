@@ -65,6 +65,7 @@ def slab_tables() -> tuple[list, list]:
         seconds = time.perf_counter() - t0
         return float(np.max(np.abs(s.temperature - slab_temperature(grid.yc, 2000.0, 0.5077, 26.0 / 230550.0)))), seconds
 
+    run(8, 100.0, "euler")  # load the compiled kernels outside the timings
     space = [{"ny": ny, "dt_s": 0.5, "scheme": "bdf2", **dict(zip(("error_k", "time_s"),
                                                                    run(ny, 0.5, "bdf2")))}
              for ny in (8, 16, 32, 64, 128)]

@@ -43,7 +43,9 @@ def main() -> None:
         study = json.loads(args.study.read_text())
         lines += ["", f"Representativeness study (`{study['command']}`, {study['wall_time_s']:.0f} s"
                   f" on {study['workers']} processes): cost of one RVE against the scatter of "
-                  "its volumetric K = (Kxx + Kyy)/2 over seeds.", "",
+                  "its volumetric K = (Kxx + Kyy)/2 over seeds. The wall times were taken "
+                  "with both cores busy (two study processes, other work on the machine), so "
+                  "they run higher than the quiet figure above.", "",
                   "| N | wall time per RVE (s) | std of K (W/(m·K)) | relative std | "
                   "std / √seeds (error of the mean) |", "|---|---|---|---|---|"]
         for row in study["table"]:

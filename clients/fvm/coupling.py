@@ -90,6 +90,30 @@ class FunctionProvider:
         return np.asarray(self.fn(porosity, fabric, k), dtype=float)
 
 
+class OnnxProvider:
+    """The surrogate in-process (onnxruntime, no server): K from (η, F, k).
+
+    Scalar-fabric cells (Fxy = 0) are evaluated at f = Fxx − Fyy; cells with Fxy ≠ 0 in the
+    fabric's principal frame (:mod:`services.inference.surrogate`). ``outside`` says what
+    happens outside the validity region; ``cells_outside`` counts the flagged cells.
+    """
+
+    def __init__(self, model_path, outside: str = "extrapolate"):
+        from grainheat.services.inference.surrogate import Surrogate
+
+        self.surrogate = Surrogate(model_path)
+        self.outside = outside
+        self.cells_outside = 0
+
+    def conductivity(self, cells, porosity, fabric, k):
+        fabric = np.asarray(fabric, dtype=float)
+        diagonal = np.all(fabric[:, 2] == 0)
+        arg = fabric[:, 0] - fabric[:, 1] if diagonal else fabric
+        tensor, inside = self.surrogate.conductivity(porosity, arg, k, self.outside)
+        self.cells_outside += int(np.count_nonzero(~inside))
+        return tensor
+
+
 @dataclass
 class CouplingReport:
     """What the online loop did."""

@@ -12,6 +12,9 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
     [conductivity]                                  # the provider
         provider = "field"   kxx, kyy, kxy: numbers, or per sub-region [[...]], or
                              path = "k.npz" with arrays kxx, kyy, kxy [ny, nx]
+        provider = "onnx"    the surrogate in-process: model = "file.onnx" (default: the
+                             shipped db/data/surrogate.onnx), outside = "extrapolate" |
+                             "clamp" | "reject" (outside the validity region)
     [boundary.bottom] kind = "temperature", value = 100.0     # or "flux" (W/m²), "insulated"
     [initial]   temperature = 0.0                  # K
     [time]      dt = 1.0, end = 5000.0, scheme = "euler"      # or "crank-nicolson", "bdf2"
@@ -94,6 +97,8 @@ class ConductivitySpec(_Strict):
     kyy: float | Table | None = None
     kxy: float | Table = 0.0
     path: str | None = None
+    model: str | None = Field(None, description="onnx provider: model file (default: shipped)")
+    outside: Literal["extrapolate", "clamp", "reject"] = "extrapolate"
 
 
 class BoundarySpec(_Strict):
@@ -212,10 +217,19 @@ def microstructure_of(spec: MicrostructureSpec, grid: Grid, k: float, base: Path
 
 
 def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
+    if spec.provider == "onnx":
+        from grainheat.services.inference.surrogate import default_model_path
+
+        from .coupling import OnnxProvider
+
+        model = base / spec.model if spec.model else default_model_path()
+        try:
+            return OnnxProvider(model, spec.outside)
+        except ValueError as err:
+            raise SceneError(f"conductivity.model: {err}") from None
     if spec.provider != "field":
-        raise SceneError(f"conductivity.provider = '{spec.provider}' needs the trained surrogate "
-                         "(the ONNX model and the inference service are not built yet); use "
-                         "provider = 'field'")
+        raise SceneError(f"conductivity.provider = '{spec.provider}' needs the inference "
+                         "service, which is not built yet; use 'field' or 'onnx'")
     if spec.path:
         arrays = _load_npz(base / spec.path, ("kxx", "kyy", "kxy"), grid)
         field = np.column_stack([arrays["kxx"], arrays["kyy"], arrays["kxy"]])
@@ -276,7 +290,9 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None) 
         "probes_k": {name: {f"{t:g}": float(series[int(round(t / scene.time.dt))])
                             for t in scene.output["times"]} for name, series in
                      probe_series.items()},
-        "coupling": {"updates": loop.report.updates, "queries": loop.report.queries,
+        "coupling": {"provider": scene.conductivity.provider,
+                     "cells_outside_validity": getattr(provider, "cells_outside", 0),
+                     "updates": loop.report.updates, "queries": loop.report.queries,
                      "cells_sent": loop.report.cells_sent,
                      "cells_sent_per_update": loop.report.sent_per_update,
                      "time_query_s": loop.report.time_query},

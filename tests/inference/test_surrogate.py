@@ -1,0 +1,75 @@
+"""The surrogate at inference time (torch-free): card check, validity modes, the principal
+frame and its equivariance, and the in-process ONNX provider of the FVM."""
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from grainheat.clients.fvm.coupling import Microstructure, OnnxProvider
+from grainheat.services.inference.surrogate import (OutsideValidityError, Surrogate,
+                                                    default_model_path, principal_frame)
+from grainheat.services.training.card import ModelFileError
+
+MODEL = default_model_path()
+pytestmark = pytest.mark.skipif(not MODEL.exists(), reason="no shipped model")
+
+
+@pytest.fixture(scope="module")
+def surrogate():
+    return Surrogate(MODEL)
+
+
+def test_scalar_fabric_is_the_network_itself(surrogate):
+    eta, f = np.array([0.12, 0.15]), np.array([0.02, -0.03])
+    k, inside = surrogate.conductivity(eta, f, 100.0)
+    assert np.all(inside)
+    assert k[:, :2] == pytest.approx(100.0 * surrogate.dimensionless(eta, f), rel=1e-12)
+    assert np.all(k[:, 2] == 0)
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.4, math.pi / 2, -1.2])
+def test_rotated_fabric_gives_the_rotated_tensor(surrogate, theta):
+    """Equivariance: F' = R F Rᵀ ⇒ K' = R K Rᵀ (the principal-frame evaluation)."""
+    f0 = 0.05
+    fabric = np.array([[(1 + f0) / 2, (1 - f0) / 2, 0.0]])
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    tensor = rot @ np.diag(fabric[0, :2]) @ rot.T
+    rotated = np.array([[tensor[0, 0], tensor[1, 1], tensor[0, 1]]])
+    k0, _ = surrogate.conductivity([0.13], fabric, 100.0)
+    k1, _ = surrogate.conductivity([0.13], rotated, 100.0)
+    expected = rot @ np.array([[k0[0, 0], k0[0, 2]], [k0[0, 2], k0[0, 1]]]) @ rot.T
+    assert k1[0] == pytest.approx([expected[0, 0], expected[1, 1], expected[0, 1]], abs=1e-9)
+    f, angle = principal_frame(rotated)
+    assert f[0] == pytest.approx(f0)
+
+
+def test_outside_modes(surrogate):
+    eta, f = np.array([0.14, 0.30]), np.array([0.0, 0.0])  # the second is far outside
+    k, inside = surrogate.conductivity(eta, f, 100.0, mode="extrapolate")
+    assert inside.tolist() == [True, False] and np.all(np.isfinite(k))
+    clamped, inside = surrogate.conductivity(eta, f, 100.0, mode="clamp")
+    edge = surrogate.region.project(np.array([[0.30, 0.0]]))
+    assert clamped[1, :2] == pytest.approx(100 * surrogate.dimensionless(edge[:, 0], edge[:, 1])[0])
+    with pytest.raises(OutsideValidityError, match=r"1 items outside .*\[1\]"):
+        surrogate.conductivity(eta, f, 100.0, mode="reject")
+
+
+def test_corrupt_model_is_refused(tmp_path):
+    copy = tmp_path / "surrogate.onnx"
+    shutil.copy(MODEL, copy)
+    shutil.copy(MODEL.with_name("surrogate.card.json"), tmp_path / "surrogate.card.json")
+    data = bytearray(copy.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    copy.write_bytes(bytes(data))
+    with pytest.raises(ModelFileError, match="does not match its card"):
+        Surrogate(copy)
+
+
+def test_onnx_provider_feeds_the_fvm_coupling():
+    provider = OnnxProvider(MODEL)
+    micro = Microstructure.build(4, [0.12, 0.14, 0.16, 0.25], [0.0, 0.02, -0.02, 0.0], 100.0)
+    k = provider.conductivity(np.arange(4), micro.porosity, micro.fabric, micro.conductivity)
+    assert k.shape == (4, 3) and np.all(k[:, 2] == 0)
+    assert k[0, 0] > k[1, 0] > k[2, 0]  # denser beds conduct better
+    assert provider.cells_outside == 1
