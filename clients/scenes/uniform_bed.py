@@ -1,9 +1,11 @@
-"""The uniform-bed scene: one RVE's homogenized K drives the macroscale FVM.
+"""The uniform-bed scene: one RVE drives the macroscale FVM, without and with the surrogate.
 
-The most complete pipeline until the surrogate lands (SPEC.md §0, "without ML"): make one
-RVE by wall compression (SPEC.md §3), homogenize K = k·K̃ (Eq. 17) and its porosity, then
-heat the validation box of SPEC.md §6 (80 × 16 cells, bottom at 100 K, other sides
-insulated, dt = 1 s, 5000 s) filled uniformly with that microstructure.
+The most complete pipeline until the inference service and the validation scene land: make
+one RVE by wall compression (SPEC.md §3), homogenize K = k·K̃ (Eq. 17), its porosity and
+fabric, then heat the validation box of SPEC.md §6 (80 × 16 cells, bottom at 100 K, other
+sides insulated, dt = 1 s, 5000 s) filled uniformly with that microstructure, twice: with
+the directly homogenized K ("without ML") and with K from the shipped surrogate fed the
+RVE's (η, f) in-process ("with ML"), and compare.
 """
 from __future__ import annotations
 
@@ -55,9 +57,22 @@ def cmd_uniform_bed(args: argparse.Namespace) -> dict:
                                              fabric=h.scalar_fabric),
         "conductivity": ConductivitySpec(provider="field", **tensor)})
     fvm = run_scene(scene, base, args.out / "fvm" if args.out else None)
-    result = {"rve": rve.summary(), "conductivity_w_per_m_k": tensor, "fvm": fvm,
-              "wall_time_s": {"rve": t_rve, "fvm": fvm["wall_time_s"],
-                              "total": time.perf_counter() - t0}}
+    result = {"rve": rve.summary(), "conductivity_w_per_m_k": tensor, "fvm": fvm}
+    from grainheat.services.inference.surrogate import default_model_path
+
+    if default_model_path().exists():
+        ml_scene = scene.model_copy(update={"conductivity": ConductivitySpec(provider="onnx")})
+        ml = run_scene(ml_scene, base, args.out / "fvm_ml" if args.out else None)
+        deltas = [abs(ml["mean_temperature_k"][t] - fvm["mean_temperature_k"][t])
+                  for t in fvm["mean_temperature_k"]]
+        deltas += [abs(ml["probes_k"][p][t] - fvm["probes_k"][p][t])
+                   for p in fvm["probes_k"] for t in fvm["probes_k"][p]]
+        result["with_ml"] = {"fvm": ml,
+                             "max_abs_difference_k": max(deltas),  # mean T and probes, outputs
+                             "inside_validity_region": ml["coupling"]["cells_outside_validity"]
+                             == 0}
+    result["wall_time_s"] = {"rve": t_rve, "fvm": fvm["wall_time_s"],
+                             "total": time.perf_counter() - t0}
     if args.out is not None:
         from grainheat.db.h5 import save_rve
         from grainheat.services.rve.figures import plot_rve

@@ -50,3 +50,6 @@ def test_uniform_bed_scene_runs_rve_then_fvm(tmp_path):
     means = [fvm["mean_temperature_k"][t] for t in ("500", "1000", "2000", "5000")]
     assert 0 < means[0] < means[1] < means[2] < means[3] < 100
     assert (tmp_path / "rve.png").exists() and (tmp_path / "fvm" / "series.csv").exists()
+    ml = result["with_ml"]  # the shipped surrogate, in-process
+    assert ml["fvm"]["coupling"]["provider"] == "onnx"
+    assert 0 <= ml["max_abs_difference_k"] < 20.0
