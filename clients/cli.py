@@ -19,6 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.clients.scenes import uniform_bed
     from grainheat.db import cli as db_cli
+    from grainheat.services.inference import cli as inference_cli
     from grainheat.services.training import cli as training_cli
     from grainheat.services.rve import cli as rve_cli
     from grainheat.services.worker import cli as worker_cli
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     worker_cli.register(sub)
     db_cli.register(sub)
     training_cli.register(sub)
+    inference_cli.register(sub)
     return parser
 
 

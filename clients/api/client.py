@@ -1,0 +1,156 @@
+"""Typed client of the inference API (httpx, sync and async).
+
+Numpy arrays in and out; keep-alive; retries with exponential backoff on connection errors
+and 503; the binary body chosen by itself for batches of ``binary_from`` items or more.
+"""
+from __future__ import annotations
+
+import asyncio
+import time
+from dataclasses import dataclass
+
+import httpx
+import numpy as np
+
+from grainheat.services.inference.schemas import BINARY, decode_binary
+
+RETRYABLE = (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError,
+             httpx.ConnectTimeout)
+
+
+class ApiError(RuntimeError):
+    """The service answered with an error; ``status`` and the service's message."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(f"HTTP {status}: {message}")
+        self.status = status
+
+
+@dataclass(frozen=True)
+class Answer:
+    conductivity: np.ndarray  # [n, 3] (Kxx, Kyy, Kxy), W/(m·K)
+    inside: np.ndarray  # [n] bool
+    model_sha256: str
+
+
+def _request(porosity, fabric, k, outside, binary_from):
+    eta = np.ascontiguousarray(porosity, dtype="<f8").ravel()
+    fab = np.asarray(fabric, dtype="<f8")
+    kk = np.asarray(k, dtype="<f8")
+    n = eta.size
+    if n >= binary_from:
+        cols = ["porosity", "fabric"] if fab.ndim == 1 else ["porosity", "fabric_xx",
+                                                             "fabric_yy", "fabric_xy"]
+        parts = [eta] + ([fab] if fab.ndim == 1 else [fab[:, 0], fab[:, 1], fab[:, 2]])
+        parts.append(kk.ravel() if kk.ndim else kk.reshape(1))
+        body = b"".join(np.ascontiguousarray(p, dtype="<f8").tobytes() for p in parts)
+        headers = {"content-type": BINARY, "x-grainheat-items": str(n),
+                   "x-grainheat-columns": ",".join(cols + ["conductivity"]),
+                   "x-grainheat-outside": outside}
+        return {"content": body, "headers": headers}, n
+    payload = {"porosity": eta.tolist(), "outside": outside,
+               "conductivity": kk.tolist() if kk.ndim else float(kk)}
+    if fab.ndim == 1:
+        payload["fabric"] = fab.tolist()
+    else:
+        payload.update(fabric_xx=fab[:, 0].tolist(), fabric_yy=fab[:, 1].tolist(),
+                       fabric_xy=fab[:, 2].tolist())
+    return {"json": payload}, n
+
+
+def _answer(response: httpx.Response, n: int) -> Answer:
+    if response.status_code != 200:
+        try:
+            message = response.json().get("detail", response.text)
+        except ValueError:
+            message = response.text
+        raise ApiError(response.status_code, str(message))
+    if response.headers.get("content-type", "").startswith(BINARY):
+        tensor, inside = decode_binary(response.content, n)
+        return Answer(tensor, inside, response.headers.get("x-grainheat-model", ""))
+    data = response.json()
+    return Answer(np.column_stack([data["kxx"], data["kyy"], data["kxy"]]),
+                  np.asarray(data["inside"], dtype=bool), data["model_sha256"])
+
+
+class ConductivityClient:
+    """Synchronous client. ``token``: the service's API token, if it has one."""
+
+    def __init__(self, base_url: str, token: str | None = None, timeout: float = 30.0,
+                 retries: int = 4, backoff: float = 0.1, binary_from: int = 1000):
+        headers = {"authorization": f"Bearer {token}"} if token else {}
+        self.http = httpx.Client(base_url=base_url, headers=headers, timeout=timeout)
+        self.retries, self.backoff, self.binary_from = retries, backoff, binary_from
+
+    def close(self) -> None:
+        self.http.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
+        for attempt in range(self.retries + 1):
+            try:
+                response = self.http.request(method, url, **kwargs)
+                if response.status_code != 503 or attempt == self.retries:
+                    return response
+            except RETRYABLE:
+                if attempt == self.retries:
+                    raise
+            time.sleep(self.backoff * 2**attempt)
+        raise AssertionError("unreachable")
+
+    def conductivity(self, porosity, fabric, k, outside: str = "extrapolate") -> Answer:
+        """K for each item: ``fabric`` is f [n] or (Fxx, Fyy, Fxy) [n, 3]; k scalar or [n]."""
+        kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
+        return _answer(self._send("POST", "/v1/conductivity", **kwargs), n)
+
+    def model(self) -> dict:
+        response = self._send("GET", "/v1/model")
+        if response.status_code != 200:
+            raise ApiError(response.status_code, response.text)
+        return response.json()
+
+    def ready(self) -> bool:
+        try:
+            return self._send("GET", "/readyz").status_code == 200
+        except RETRYABLE:
+            return False
+
+
+class AsyncConductivityClient:
+    """The same, with ``httpx.AsyncClient``."""
+
+    def __init__(self, base_url: str, token: str | None = None, timeout: float = 30.0,
+                 retries: int = 4, backoff: float = 0.1, binary_from: int = 1000):
+        headers = {"authorization": f"Bearer {token}"} if token else {}
+        self.http = httpx.AsyncClient(base_url=base_url, headers=headers, timeout=timeout)
+        self.retries, self.backoff, self.binary_from = retries, backoff, binary_from
+
+    async def aclose(self) -> None:
+        await self.http.aclose()
+
+    async def __aenter__(self):
+        return self
+
+    async def __aexit__(self, *exc):
+        await self.aclose()
+
+    async def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
+        for attempt in range(self.retries + 1):
+            try:
+                response = await self.http.request(method, url, **kwargs)
+                if response.status_code != 503 or attempt == self.retries:
+                    return response
+            except RETRYABLE:
+                if attempt == self.retries:
+                    raise
+            await asyncio.sleep(self.backoff * 2**attempt)
+        raise AssertionError("unreachable")
+
+    async def conductivity(self, porosity, fabric, k, outside: str = "extrapolate") -> Answer:
+        kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
+        return _answer(await self._send("POST", "/v1/conductivity", **kwargs), n)

@@ -1,0 +1,153 @@
+"""Request and response bodies of ``POST /v1/conductivity``, JSON and binary.
+
+JSON (``application/json``), columnar::
+
+    {"porosity": [η, ...],                       # (0, 1)
+     "fabric": [f, ...]                          # f = Fxx − Fyy; or instead the full tensor:
+     "fabric_xx": [...], "fabric_yy": [...], "fabric_xy": [...],
+     "conductivity": k or [k, ...],              # material k, W/(m·K), > 0
+     "outside": "extrapolate" | "clamp" | "reject"}      # optional, default extrapolate
+
+answer ``{"kxx": [...], "kyy": [...], "kxy": [...], "inside": [bool, ...], "model_sha256": ...}``
+with K in W/(m·K).
+
+Binary (``application/x-grainheat-columns``): the body is the columns one after the other,
+each ``n`` little-endian float64 values; headers ``X-Grainheat-Items: n`` and
+``X-Grainheat-Columns``: a comma-separated subset in that order of ``porosity, fabric`` or
+``porosity, fabric_xx, fabric_yy, fabric_xy``, then ``conductivity`` (n values, or 1 for the
+whole batch); ``X-Grainheat-Outside`` optional. The answer has the same content type, columns
+``kxx, kyy, kxy`` (float64) then ``inside`` (n bytes, 0/1), and echoes the headers.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+BINARY = "application/x-grainheat-columns"
+MODES = ("extrapolate", "clamp", "reject")
+
+
+class InputError(ValueError):
+    """Bad input: the message says what and where (a 4xx)."""
+
+    def __init__(self, message: str, status: int = 422):
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class Batch:
+    porosity: np.ndarray  # [n]
+    fabric: np.ndarray  # [n] (f) or [n, 3] (Fxx, Fyy, Fxy)
+    conductivity: np.ndarray  # [n]
+    outside: str
+
+
+def _column(name: str, values, n: int | None) -> np.ndarray:
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: must be a list of numbers") from None
+    if arr.ndim != 1:
+        raise InputError(f"{name}: must be a flat list of numbers")
+    bad = np.nonzero(~np.isfinite(arr))[0]
+    if bad.size:
+        raise InputError(f"{name}: not finite (NaN or ±inf) at items {bad[:20].tolist()}")
+    if n is not None and arr.size != n:
+        raise InputError(f"{name}: {arr.size} values, but porosity has {n}")
+    return arr
+
+
+def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: int) -> Batch:
+    """Check a batch and build it; every problem is an :class:`InputError`."""
+    if outside not in MODES:
+        raise InputError(f"outside: must be one of {list(MODES)}, got {outside!r}")
+    eta = _column("porosity", porosity, None)
+    n = eta.size
+    if n == 0:
+        raise InputError("porosity: the batch is empty")
+    if n > max_items:
+        raise InputError(f"the batch has {n} items, above the limit of {max_items}", 413)
+    bad = np.nonzero((eta <= 0) | (eta >= 1))[0]
+    if bad.size:
+        raise InputError(f"porosity: must be in (0, 1); not at items {bad[:20].tolist()}")
+    if (fabric is None) == (fabric_tensor is None):
+        raise InputError("give either fabric (f) or fabric_xx, fabric_yy, fabric_xy")
+    if fabric is not None:
+        fab = _column("fabric", fabric, n)
+    else:
+        fab = np.column_stack([_column(name, col, n) for name, col in
+                               zip(("fabric_xx", "fabric_yy", "fabric_xy"), fabric_tensor)])
+    if np.isscalar(conductivity) or np.ndim(conductivity) == 0:
+        k = _column("conductivity", [conductivity], None)
+        k = np.full(n, k[0])
+    else:
+        k = _column("conductivity", conductivity, n)
+    bad = np.nonzero(k <= 0)[0]
+    if bad.size:
+        raise InputError(f"conductivity: must be > 0 W/(m·K); not at items {bad[:20].tolist()}")
+    return Batch(eta, fab, k, outside)
+
+
+def parse_json(body: dict, max_items: int) -> Batch:
+    if not isinstance(body, dict):
+        raise InputError("the body must be a JSON object")
+    allowed = {"porosity", "fabric", "fabric_xx", "fabric_yy", "fabric_xy", "conductivity",
+               "outside"}
+    unknown = sorted(set(body) - allowed)
+    if unknown:
+        raise InputError(f"unknown fields {unknown}; allowed: {sorted(allowed)}")
+    for required in ("porosity", "conductivity"):
+        if required not in body:
+            raise InputError(f"{required}: missing")
+    tensor_keys = ("fabric_xx", "fabric_yy", "fabric_xy")
+    present = [key for key in tensor_keys if key in body]
+    if present and len(present) != 3:
+        raise InputError(f"the full fabric needs all of {list(tensor_keys)}, got {present}")
+    tensor = [body[key] for key in tensor_keys] if present else None
+    return validate(body["porosity"], body.get("fabric"), tensor, body["conductivity"],
+                    body.get("outside", "extrapolate"), max_items)
+
+
+def parse_binary(body: bytes, headers, max_items: int) -> Batch:
+    try:
+        n = int(headers.get("x-grainheat-items", ""))
+    except ValueError:
+        raise InputError("X-Grainheat-Items: missing or not an integer", 400) from None
+    if n < 1:
+        raise InputError("X-Grainheat-Items: the batch is empty")
+    if n > max_items:
+        raise InputError(f"the batch has {n} items, above the limit of {max_items}", 413)
+    columns = [c.strip() for c in headers.get("x-grainheat-columns", "").split(",") if c.strip()]
+    layouts = (["porosity", "fabric", "conductivity"],
+               ["porosity", "fabric_xx", "fabric_yy", "fabric_xy", "conductivity"])
+    if columns not in layouts:
+        raise InputError(f"X-Grainheat-Columns: must be {','.join(layouts[0])} or "
+                         f"{','.join(layouts[1])}, got {','.join(columns) or 'nothing'}", 400)
+    sizes = len(columns) - 1
+    values = len(body) // 8
+    if len(body) % 8 or values not in (sizes * n + n, sizes * n + 1):
+        raise InputError(f"the body has {len(body)} bytes; columns {columns} of {n} items need "
+                         f"{8 * (sizes * n + n)} (or {8 * (sizes * n + 1)} with one "
+                         "conductivity for the batch)", 400)
+    data = np.frombuffer(body, dtype="<f8")
+    cols = {name: data[i * n:(i + 1) * n] for i, name in enumerate(columns[:-1])}
+    k = data[sizes * n:]
+    k = k[0] if k.size == 1 else k
+    tensor = ([cols["fabric_xx"], cols["fabric_yy"], cols["fabric_xy"]]
+              if "fabric_xx" in cols else None)
+    return validate(cols["porosity"], cols.get("fabric"), tensor, k,
+                    headers.get("x-grainheat-outside", "extrapolate"), max_items)
+
+
+def encode_binary(tensor: np.ndarray, inside: np.ndarray) -> bytes:
+    t = np.ascontiguousarray(tensor.T, dtype="<f8")
+    return t.tobytes() + np.asarray(inside, dtype=np.uint8).tobytes()
+
+
+def decode_binary(body: bytes, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(K [n, 3], inside [n]) from a binary answer."""
+    values = np.frombuffer(body[: 24 * n], dtype="<f8").reshape(3, n).T
+    inside = np.frombuffer(body[24 * n: 25 * n], dtype=np.uint8).astype(bool)
+    return values, inside
