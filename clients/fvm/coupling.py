@@ -114,6 +114,30 @@ class OnnxProvider:
         return tensor
 
 
+class HttpProvider:
+    """The inference service over HTTP (``clients/api``): the same answers as
+    :class:`OnnxProvider` for the same model, from any process or machine."""
+
+    def __init__(self, url: str, token: str | None = None, outside: str = "extrapolate"):
+        from grainheat.clients.api.client import ConductivityClient
+
+        self.client = ConductivityClient(url, token=token)
+        self.outside = outside
+        self.cells_outside = 0
+        self.model_sha256 = None
+
+    def conductivity(self, cells, porosity, fabric, k):
+        fabric = np.asarray(fabric, dtype=float)
+        arg = fabric[:, 0] - fabric[:, 1] if np.all(fabric[:, 2] == 0) else fabric
+        answer = self.client.conductivity(porosity, arg, k, self.outside)
+        self.cells_outside += int(np.count_nonzero(~answer.inside))
+        self.model_sha256 = answer.model_sha256
+        return answer.conductivity
+
+    def close(self) -> None:
+        self.client.close()
+
+
 @dataclass
 class CouplingReport:
     """What the online loop did."""

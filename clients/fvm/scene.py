@@ -15,6 +15,8 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
         provider = "onnx"    the surrogate in-process: model = "file.onnx" (default: the
                              shipped db/data/surrogate.onnx), outside = "extrapolate" |
                              "clamp" | "reject" (outside the validity region)
+        provider = "http"    the inference service: url = "http://127.0.0.1:8000" (or
+                             $GRAINHEAT_URL; token from $GRAINHEAT_API_TOKEN), outside = …
     [boundary.bottom] kind = "temperature", value = 100.0     # or "flux" (W/m²), "insulated"
     [initial]   temperature = 0.0                  # K
     [time]      dt = 1.0, end = 5000.0, scheme = "euler"      # or "crank-nicolson", "bdf2"
@@ -98,6 +100,7 @@ class ConductivitySpec(_Strict):
     kxy: float | Table = 0.0
     path: str | None = None
     model: str | None = Field(None, description="onnx provider: model file (default: shipped)")
+    url: str | None = Field(None, description="http provider: service URL (or GRAINHEAT_URL)")
     outside: Literal["extrapolate", "clamp", "reject"] = "extrapolate"
 
 
@@ -227,9 +230,16 @@ def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
             return OnnxProvider(model, spec.outside)
         except ValueError as err:
             raise SceneError(f"conductivity.model: {err}") from None
-    if spec.provider != "field":
-        raise SceneError(f"conductivity.provider = '{spec.provider}' needs the inference "
-                         "service, which is not built yet; use 'field' or 'onnx'")
+    if spec.provider == "http":
+        import os
+
+        from .coupling import HttpProvider
+
+        url = spec.url or os.environ.get("GRAINHEAT_URL")
+        if not url:
+            raise SceneError("conductivity.url: the http provider needs the service URL "
+                             "(or GRAINHEAT_URL)")
+        return HttpProvider(url, os.environ.get("GRAINHEAT_API_TOKEN"), spec.outside)
     if spec.path:
         arrays = _load_npz(base / spec.path, ("kxx", "kyy", "kxy"), grid)
         field = np.column_stack([arrays["kxx"], arrays["kyy"], arrays["kxy"]])

@@ -41,12 +41,16 @@ def cmd_serve(args: argparse.Namespace) -> dict:
     from .app import create_app
     from .settings import ServiceSettings
 
+    from pydantic import ValidationError
+
+    from grainheat.services.dem.params import ParameterError, describe_validation_error
+
     try:
         settings = ServiceSettings.from_env(model_path=choose_model(args.model, args.db),
                                             host=args.host, port=args.port,
                                             max_items=args.max_items)
-    except Exception as err:  # pydantic's ValidationError: one clear line
-        raise ValueError(str(err).splitlines()[-1] if "\n" in str(err) else str(err)) from None
+    except ValidationError as err:
+        raise ParameterError(describe_validation_error(ServiceSettings, err)) from None
     from .surrogate import Surrogate
 
     Surrogate(settings.model_path)  # refuse a bad model before binding the port

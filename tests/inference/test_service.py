@@ -1,0 +1,260 @@
+"""The inference service on a real uvicorn server (127.0.0.1) and its client (issue 6)."""
+import json
+import math
+import shutil
+import threading
+import time
+
+import httpx
+import numpy as np
+import pytest
+
+from grainheat.clients.api.client import ApiError, ConductivityClient
+from grainheat.services.inference.schemas import BINARY
+from grainheat.services.inference.surrogate import Surrogate, default_model_path
+
+from .conftest import free_port, running_server
+
+
+@pytest.fixture(scope="module")
+def model():
+    return Surrogate(default_model_path())
+
+
+def test_answer_is_k_times_the_onnx_output(server, model):
+    eta = np.array([0.11, 0.13, 0.17])
+    f = np.array([0.01, -0.02, 0.04])
+    with ConductivityClient(server) as client:
+        answer = client.conductivity(eta, f, 100.0)
+    expected = 100.0 * model.dimensionless(eta, f)
+    assert answer.conductivity[:, :2] == pytest.approx(expected, rel=1e-12)
+    assert np.all(answer.conductivity[:, 2] == 0) and answer.inside.all()
+    assert answer.model_sha256 == model.sha256
+
+
+def test_binary_equals_json(server):
+    rng = np.random.default_rng(0)
+    eta, f = rng.uniform(0.11, 0.17, 1500), rng.uniform(-0.02, 0.06, 1500)
+    with ConductivityClient(server, binary_from=10**9) as as_json, \
+            ConductivityClient(server, binary_from=1) as as_binary:
+        a = as_json.conductivity(eta, f, rng.uniform(50, 150, 1500))
+        b = as_binary.conductivity(eta, f, a.conductivity[:, 0] * 0 + 100.0)
+        c = as_json.conductivity(eta, f, 100.0)
+    assert b.conductivity == pytest.approx(c.conductivity, rel=1e-15)
+    assert np.array_equal(b.inside, c.inside)
+
+
+def test_outside_policies(server):
+    eta, f = [0.14, 0.40], [0.0, 0.0]
+    with ConductivityClient(server) as client:
+        ext = client.conductivity(eta, f, 100.0, "extrapolate")
+        clamp = client.conductivity(eta, f, 100.0, "clamp")
+        with pytest.raises(ApiError) as err:
+            client.conductivity(eta, f, 100.0, "reject")
+    assert ext.inside.tolist() == [True, False] and clamp.inside.tolist() == [True, False]
+    assert ext.conductivity[0] == pytest.approx(clamp.conductivity[0])
+    assert ext.conductivity[1, 0] != pytest.approx(clamp.conductivity[1, 0])
+    assert err.value.status == 422 and "[1]" in str(err.value)
+
+
+@pytest.mark.parametrize("theta", [0.3, math.pi / 2, -1.0])
+def test_rotating_the_fabric_rotates_k(server, theta):
+    f0 = 0.04
+    rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    tensor = rot @ np.diag([(1 + f0) / 2, (1 - f0) / 2]) @ rot.T
+    with ConductivityClient(server) as client:
+        base = client.conductivity([0.13], [f0], 100.0).conductivity[0]
+        turned = client.conductivity([0.13], [[tensor[0, 0], tensor[1, 1], tensor[0, 1]]],
+                                     100.0).conductivity[0]
+    k = rot @ np.array([[base[0], base[2]], [base[2], base[1]]]) @ rot.T
+    assert turned == pytest.approx([k[0, 0], k[1, 1], k[0, 1]], abs=1e-9)
+
+
+@pytest.mark.parametrize("body, status, expect", [
+    ('{"porosity": [NaN], "fabric": [0], "conductivity": 100}', 422, "not finite"),
+    ('{"porosity": [0.1], "fabric": [Infinity], "conductivity": 100}', 422, "not finite"),
+    ('{"porosity": [1.2], "fabric": [0], "conductivity": 100}', 422, "(0, 1)"),
+    ('{"porosity": [0.1], "fabric": [0], "conductivity": -1}', 422, "> 0"),
+    ('{"porosity": [0.1, 0.2], "fabric": [0], "conductivity": 100}', 422, "1 values"),
+    ('{"porosity": [], "fabric": [], "conductivity": 100}', 422, "empty"),
+    ('{"porosity": [0.1], "conductivity": 100}', 422, "either fabric"),
+    ('{"porosity": [0.1], "fabric": [0], "conductivity": 100, "x": 1}', 422, "unknown"),
+    ('{"porosity": [0.1], "fabric": [0], "conductivity": 100, "outside": "no"}', 422, "outside"),
+    ('{"porosity": [0.1], "fabric": [0], "conductivity": 100', 400, "malformed JSON"),
+    ('[1, 2]', 422, "JSON object"),
+])
+def test_bad_json_is_a_4xx_that_says_what(server, body, status, expect):
+    r = httpx.post(server + "/v1/conductivity", content=body,
+                   headers={"content-type": "application/json"})
+    assert r.status_code == status and expect in r.json()["detail"]
+
+
+def test_limits_content_type_and_binary_errors(server):
+    big = {"porosity": [0.13] * 5001, "fabric": [0.0] * 5001, "conductivity": 100}
+    r = httpx.post(server + "/v1/conductivity", json=big)
+    assert r.status_code == 413 and "limit" in r.json()["detail"]
+    r = httpx.post(server + "/v1/conductivity", content=b"x", headers={"content-type": "text/plain"})
+    assert r.status_code == 415
+    headers = {"content-type": BINARY, "x-grainheat-items": "2",
+               "x-grainheat-columns": "porosity,fabric,conductivity"}
+    r = httpx.post(server + "/v1/conductivity", content=b"\0" * 17, headers=headers)
+    assert r.status_code == 400 and "bytes" in r.json()["detail"]
+    r = httpx.post(server + "/v1/conductivity", content=b"\0" * 40,
+                   headers={**headers, "x-grainheat-columns": "porosity,k"})
+    assert r.status_code == 400
+    r = httpx.post(server + "/v1/conductivity", content=b"\0" * (70 * 1024 * 1024),
+                   headers=headers)
+    assert r.status_code == 413
+
+
+def test_health_model_card_and_openapi(server, model):
+    assert httpx.get(server + "/healthz").json() == {"status": "ok"}
+    assert httpx.get(server + "/readyz").json()["model_sha256"] == model.sha256
+    card = httpx.get(server + "/v1/model").json()
+    assert card["sha256"] == model.sha256 and "validity" in card
+    spec = httpx.get(server + "/openapi.json").json()
+    content = spec["paths"]["/v1/conductivity"]["post"]["requestBody"]["content"]
+    assert set(content) == {"application/json", BINARY}
+
+
+def test_token_is_enforced_when_set():
+    with running_server(env={"GRAINHEAT_API_TOKEN": "s3cret"}) as url:
+        body = {"porosity": [0.13], "fabric": [0.0], "conductivity": 100}
+        assert httpx.post(url + "/v1/conductivity", json=body).status_code == 401
+        assert httpx.get(url + "/v1/model").status_code == 401
+        assert httpx.get(url + "/healthz").status_code == 200
+        with ConductivityClient(url, token="s3cret") as client:
+            assert client.conductivity([0.13], [0.0], 100.0).conductivity.shape == (1, 3)
+
+
+def test_binding_off_loopback_without_token_is_refused():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "serve", "--host",
+                          "0.0.0.0", "--port", str(free_port())], capture_output=True, text=True,
+                         timeout=60, env={k: v for k, v in __import__("os").environ.items()
+                                          if k != "GRAINHEAT_API_TOKEN"})
+    assert out.returncode == 2 and "GRAINHEAT_API_TOKEN" in out.stderr
+
+
+def _second_model(tmp_path):
+    """A different valid model: the shipped one retrained for a few epochs."""
+    pytest.importorskip("torch")
+    from grainheat.db.store import Store, default_db_path
+    from grainheat.services.training.job import run_training
+
+    db = tmp_path / "db.sqlite"  # a copy, so the shipped models table is left alone
+    shutil.copy(default_db_path(), db)
+    shutil.copytree(default_db_path().with_suffix(".arrays"), db.with_suffix(".arrays"))
+    with Store(db) as store:
+        run_training(store, tmp_path / "m2", seed=3, epochs=50)
+    return tmp_path / "m2" / "surrogate.onnx"
+
+
+def test_model_swap_under_load_never_mixes_or_fails(tmp_path, model):
+    second = _second_model(tmp_path)
+    other = Surrogate(second)
+    assert other.sha256 != model.sha256
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    shutil.copy(default_model_path(), shipped / "surrogate.onnx")
+    shutil.copy(default_model_path().with_name("surrogate.card.json"),
+                shipped / "surrogate.card.json")
+    eta, f = np.array([0.12, 0.15]), np.array([0.01, 0.03])
+    expected = {model.sha256: 100 * model.dimensionless(eta, f),
+                other.sha256: 100 * other.dimensionless(eta, f)}
+    with running_server(model=shipped / "surrogate.onnx") as url:
+        errors, seen = [], []
+        stop = time.time() + 4.0
+
+        def load():
+            with ConductivityClient(url) as client:
+                while time.time() < stop and len(seen) < 4000:
+                    try:
+                        a = client.conductivity(eta, f, 100.0)
+                        ok = np.allclose(a.conductivity[:, :2], expected[a.model_sha256],
+                                         rtol=1e-12)
+                        seen.append(a.model_sha256 if ok else "mixed")
+                    except Exception as err:  # noqa: BLE001
+                        errors.append(repr(err))
+
+        threads = [threading.Thread(target=load) for _ in range(4)]
+        for t in threads:
+            t.start()
+        swaps = 0
+        while time.time() < stop:
+            path = second if swaps % 2 == 0 else shipped / "surrogate.onnx"
+            assert httpx.post(url + "/v1/admin/reload", json={"path": str(path)}).status_code == 200
+            swaps += 1
+            time.sleep(0.05)
+        for t in threads:
+            t.join()
+        corrupt = tmp_path / "bad.onnx"
+        corrupt.write_bytes(b"garbage")
+        shutil.copy(second.with_name("surrogate.card.json"), tmp_path / "bad.card.json")
+        r = httpx.post(url + "/v1/admin/reload", json={"path": str(corrupt)})
+        assert r.status_code == 409
+        assert httpx.get(url + "/readyz").status_code == 200
+    assert not errors and "mixed" not in seen
+    assert set(seen) == {model.sha256, other.sha256} and swaps > 10
+
+
+def test_client_retries_until_the_server_is_up():
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+
+    def start_later():
+        time.sleep(1.0)
+        import subprocess
+        import sys
+
+        procs.append(subprocess.Popen([sys.executable, "-m", "grainheat.clients.cli", "serve",
+                                       "--port", str(port)], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+
+    procs = []
+    starter = threading.Thread(target=start_later)
+    starter.start()
+    try:
+        with ConductivityClient(url, retries=8, backoff=0.1) as client:
+            answer = client.conductivity([0.13], [0.0], 100.0)
+        assert answer.conductivity.shape == (1, 3)
+    finally:
+        starter.join()
+        for p in procs:
+            p.terminate()
+            p.wait(timeout=10)
+    json.dumps(answer.conductivity.tolist())
+
+
+def test_fvm_http_provider_equals_in_process(server, tmp_path):
+    """Provider equivalence: the same scene through the service and through onnxruntime
+    in-process gives the same temperatures (the same float32 network)."""
+    from pathlib import Path
+
+    from grainheat.clients.fvm.scene import load_scene, run_scene
+
+    scenes = Path(__file__).resolve().parents[2] / "clients" / "scenes"
+    text = (scenes / "baseline_isotropic.toml").read_text().replace(
+        'kind = "uniform"\nporosity = 0.13\nfabric = 0.0',
+        'kind = "subregions"\nporosity = [[0.11, 0.13, 0.15, 0.17], [0.12, 0.14, 0.16, 0.18]]\n'
+        'fabric = [[0.0, 0.02, -0.01, 0.03], [0.01, 0.0, 0.04, -0.02]]').replace(
+        "end = 5000.0", "end = 500.0").replace("times = [500.0, 1000.0, 2000.0, 5000.0]",
+                                               "times = [250.0, 500.0]")
+    results = {}
+    for provider in ("onnx", "http"):
+        conductivity = f'provider = "{provider}"' + (f'\nurl = "{server}"' if provider == "http"
+                                                     else "")
+        scene_text = text.replace('provider = "field"\nkxx = 26.0\nkyy = 26.0\nkxy = 0.0',
+                                  conductivity)
+        path = tmp_path / f"{provider}.toml"
+        path.write_text(scene_text)
+        scene, base = load_scene(path)
+        results[provider] = run_scene(scene, base)
+    a, b = results["onnx"], results["http"]
+    assert a["coupling"]["cells_sent"] == b["coupling"]["cells_sent"] == 1280
+    for t in ("250", "500"):
+        assert b["mean_temperature_k"][t] == pytest.approx(a["mean_temperature_k"][t], abs=1e-12)
+        for probe in a["probes_k"]:
+            assert b["probes_k"][probe][t] == pytest.approx(a["probes_k"][probe][t], abs=1e-12)
