@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     db_cli.register(sub)
     training_cli.register(sub)
     inference_cli.register(sub)
+    inference_cli.register_bench(bench)
     return parser
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -53,16 +54,19 @@ class ValidityRegion:
         return {"box_min": self.box_min.tolist(), "box_max": self.box_max.tolist(),
                 "hull": self.hull.tolist(), "inputs": ["porosity", "f"]}
 
+    @cached_property
+    def _half_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit inward normals n [k, 2] and offsets c [k]: inside ⟺ n·p ≥ c for every edge."""
+        edge = np.roll(self.hull, -1, axis=0) - self.hull
+        normal = np.column_stack([-edge[:, 1], edge[:, 0]])
+        normal /= np.linalg.norm(normal, axis=1)[:, None]
+        return normal, np.sum(normal * self.hull, axis=1)
+
     def contains(self, points: np.ndarray, tolerance: float = 1e-12) -> np.ndarray:
         """Bool [m]: inside the hull (edges included, within ``tolerance``)."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
-        a = self.hull
-        b = np.roll(a, -1, axis=0)
-        edge = b - a  # [k, 2]
-        rel = p[:, None, :] - a[None, :, :]  # [m, k, 2]
-        cross = edge[None, :, 0] * rel[..., 1] - edge[None, :, 1] * rel[..., 0]
-        scale = np.linalg.norm(edge, axis=1)[None, :]
-        return np.all(cross >= -tolerance * scale, axis=1)
+        normal, offset = self._half_planes
+        return np.all(p @ normal.T >= offset - tolerance, axis=1)
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """Nearest point of the hull for every point outside it (inside points unchanged)."""
