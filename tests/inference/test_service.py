@@ -258,3 +258,20 @@ def test_fvm_http_provider_equals_in_process(server, tmp_path):
         assert b["mean_temperature_k"][t] == pytest.approx(a["mean_temperature_k"][t], abs=1e-12)
         for probe in a["probes_k"]:
             assert b["probes_k"][probe][t] == pytest.approx(a["probes_k"][probe][t], abs=1e-12)
+
+
+def test_schemathesis_finds_no_server_error(server):
+    """Property-based requests from the OpenAPI spec (bounded): never a 5xx."""
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    cli = shutil.which("schemathesis") or str(Path(sys.executable).with_name("schemathesis"))
+    if not Path(cli).exists():
+        pytest.skip("schemathesis is not installed")
+    out = subprocess.run([cli, "run", server + "/openapi.json", "--checks",
+                          "not_a_server_error", "--max-examples", "30", "--seed", "1"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout[-3000:]
+    assert "passed" in out.stdout
