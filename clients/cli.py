@@ -17,7 +17,7 @@ Command = Callable[[argparse.Namespace], dict]
 def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.dem import cli as dem_cli
     from grainheat.clients.fvm import cli as fvm_cli
-    from grainheat.clients.scenes import uniform_bed
+    from grainheat.clients.scenes import bed_map, uniform_bed
     from grainheat.db import cli as db_cli
     from grainheat.services.inference import cli as inference_cli
     from grainheat.services.training import cli as training_cli
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     rve_cli.register(sub)
     bench = dem_cli.register(sub)
     fvm_cli.register(sub, bench)
-    uniform_bed.register(sub)
+    bed_map.register(uniform_bed.register(sub))
     worker_cli.register(sub)
     db_cli.register(sub)
     training_cli.register(sub)
@@ -51,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
+    for noisy in ("httpx", "httpcore", "onnxscript", "onnx_ir", "distributed"):
+        logging.getLogger(noisy).setLevel(logging.DEBUG if args.verbose else logging.WARNING)
     try:
         result = args.func(args)
     except ValueError as err:  # bad input: ParameterError, SceneError, ... (exit code 2)

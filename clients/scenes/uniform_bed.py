@@ -16,7 +16,8 @@ from pathlib import Path
 BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """Add ``grainheat scene`` and its uniform-bed scene; returns the scene group."""
     from grainheat.clients.cli import add_json_flag
 
     scene = sub.add_parser("scene", help="runnable multiscale scenes").add_subparsers(
@@ -30,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None, help="folder for the RVE and FVM files")
     add_json_flag(p)
     p.set_defaults(func=cmd_uniform_bed)
+    return scene
 
 
 def cmd_uniform_bed(args: argparse.Namespace) -> dict:

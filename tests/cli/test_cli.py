@@ -53,3 +53,17 @@ def test_uniform_bed_scene_runs_rve_then_fvm(tmp_path):
     ml = result["with_ml"]  # the shipped surrogate, in-process
     assert ml["fvm"]["coupling"]["provider"] == "onnx"
     assert 0 <= ml["max_abs_difference_k"] < 20.0
+
+
+def test_bed_map_scene_runs_through_the_real_service(tmp_path):
+    out = _run("scene", "bed-map", "--out", str(tmp_path), "--json")
+    assert out.returncode == 0, out.stderr
+    result = json.loads(out.stdout)
+    eta = result["subregions"]["porosity"]
+    assert len(eta) == 2 and len(eta[0]) == 10
+    assert eta[0][0] < eta[0][5]  # denser at the lateral walls
+    ml = result["with_ml"]
+    assert ml["coupling"]["provider"] == "http" and ml["coupling"]["cells_sent"] == 1280
+    assert ml["coupling"]["queries"] == 1 and ml["solver"]["factorizations"] == 1
+    assert all(0 <= d < 5.0 for d in result["max_abs_difference_k"].values())
+    assert (tmp_path / "with_ml" / "series.csv").exists()

@@ -1,0 +1,149 @@
+"""The bed-map scene: a non-uniform bed from the database, heated without and with ML.
+
+The validation box of SPEC.md §6 (80 × 16 cells, bottom at 100 K, other sides insulated,
+dt = 1 s, 5000 s) is split into 10 × 2 sub-regions. Each takes the microstructure of a
+database RVE (or of its 90° twin): denser and more vertically oriented (f < 0) towards the
+lateral walls, looser and isotropic in the middle, like the reference DEM box. The FVM runs
+twice: with each sub-region's directly homogenized K ("without ML"), and with K from the
+inference service fed the sub-regions' (η, f) ("with ML") — the command starts the real
+service on a free loopback port and stops it after.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
+COLUMNS, ROWS = 10, 2
+
+
+def register(scene_sub: argparse._SubParsersAction) -> None:
+    from grainheat.clients.cli import add_json_flag
+
+    p = scene_sub.add_parser("bed-map", help="a 10 × 2 sub-region bed from the database, FVM "
+                                             "with direct K and with K from the service")
+    p.add_argument("--db", type=Path, default=None)
+    p.add_argument("--model", type=Path, default=None)
+    p.add_argument("--out", type=Path, default=None)
+    add_json_flag(p)
+    p.set_defaults(func=cmd_bed_map)
+
+
+def target_map() -> tuple[np.ndarray, np.ndarray]:
+    """Wanted (η, f) per sub-region, [rows, columns] (row 0 at the bottom)."""
+    x = (np.arange(COLUMNS) + 0.5) / COLUMNS
+    wall = np.abs(2 * x - 1) ** 3  # 0 in the middle, 1 at the lateral walls
+    eta = 0.15 - 0.04 * wall
+    f = -0.08 * wall
+    return np.tile(eta, (ROWS, 1)), np.tile(f, (ROWS, 1))
+
+
+def pick_rves(data: dict, eta: np.ndarray, f: np.ndarray) -> dict:
+    """For each sub-region the dataset row (RVE or twin) nearest to the wanted (η, f)."""
+    scale = np.array([0.08, 0.18])  # the data's spans in η and f
+    points = np.column_stack([data["porosity"], data["f"]]) / scale
+    wanted = np.column_stack([eta.ravel(), f.ravel()]) / scale
+    index = np.argmin(np.linalg.norm(points[None] - wanted[:, None], axis=2), axis=1)
+    shape = eta.shape
+    pick = {c: data[c][index].reshape(shape) for c in ("porosity", "f", "kxx", "kyy", "kxy")}
+    pick["key"] = data["key"][index].reshape(shape)
+    pick["rotation"] = data["rotation"][index].reshape(shape)
+    return pick
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_service(model: Path) -> tuple[subprocess.Popen, str]:
+    """``grainheat serve`` on a free loopback port, once /readyz answers."""
+    import httpx
+
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "grainheat.clients.cli", "serve", "--port",
+                             str(port), "--model", str(model)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "GRAINHEAT_API_TOKEN": ""})
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the service did not start: {proc.stderr.read()[-2000:]}")
+        try:
+            if httpx.get(url + "/readyz", timeout=1.0).status_code == 200:
+                return proc, url
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    proc.kill()
+    raise RuntimeError("the service did not become ready in 60 s")
+
+
+def cmd_bed_map(args: argparse.Namespace) -> dict:
+    from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
+                                             run_scene)
+    from grainheat.db.export import dataset
+    from grainheat.db.store import Store, default_db_path
+    from grainheat.services.inference.surrogate import default_model_path
+
+    t0 = time.perf_counter()
+    db = args.db or default_db_path()
+    model = args.model or default_model_path()
+    if not Path(db).exists() or not Path(model).exists():
+        raise ValueError(f"needs the database ({db}) and the model ({model})")
+    with Store(db) as store:
+        data = dataset(store, "rot90")
+        k = _material_k(store)
+    pick = pick_rves(data, *target_map())
+    micro = MicrostructureSpec(kind="subregions", porosity=pick["porosity"].tolist(),
+                               fabric=pick["f"].tolist())
+    scene, base = load_scene(BASE_SCENE)
+    direct = scene.model_copy(update={
+        "microstructure": micro,
+        "conductivity": ConductivitySpec(provider="field", kxx=(k * pick["kxx"]).tolist(),
+                                         kyy=(k * pick["kyy"]).tolist(),
+                                         kxy=(k * pick["kxy"]).tolist())})
+    out = args.out
+    without_ml = run_scene(direct, base, out / "without_ml" if out else None)
+    proc, url = start_service(model)
+    try:
+        t_ml = time.perf_counter()
+        ml_scene = scene.model_copy(update={
+            "microstructure": micro, "conductivity": ConductivitySpec(provider="http", url=url)})
+        with_ml = run_scene(ml_scene, base, out / "with_ml" if out else None)
+        t_ml = time.perf_counter() - t_ml
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    diffs = {"mean": max(abs(with_ml["mean_temperature_k"][t] - without_ml["mean_temperature_k"][t])
+                         for t in without_ml["mean_temperature_k"])}
+    for probe in without_ml["probes_k"]:
+        diffs[probe] = max(abs(with_ml["probes_k"][probe][t] - without_ml["probes_k"][probe][t])
+                           for t in without_ml["probes_k"][probe])
+    return {
+        "subregions": {"porosity": pick["porosity"].round(4).tolist(),
+                       "f": pick["f"].round(4).tolist(),
+                       "kxx_w_per_m_k": (k * pick["kxx"]).round(3).tolist(),
+                       "kyy_w_per_m_k": (k * pick["kyy"]).round(3).tolist(),
+                       "rve_keys": [[key[:12] for key in row] for row in pick["key"]],
+                       "rotated_90": (pick["rotation"] == 90).tolist()},
+        "without_ml": without_ml, "with_ml": with_ml, "service": url,
+        "max_abs_difference_k": diffs,
+        "wall_time_s": {"with_ml_including_service_queries": t_ml,
+                        "total": time.perf_counter() - t0},
+    }
+
+
+def _material_k(store) -> float:
+    import json
+
+    row = store.conn.execute("SELECT json FROM materials LIMIT 1").fetchone()
+    return float(json.loads(row["json"])["conductivity"]) if row else 100.0
