@@ -144,6 +144,16 @@ class Store:
         out.update({r["status"]: r["n"] for r in rows})
         return out
 
+    def material_conductivity(self) -> float:
+        """k (W/(m·K)) of the database's material (the first one, as a campaign has one)."""
+        row = self.conn.execute("SELECT json FROM materials LIMIT 1").fetchone()
+        if row is None:
+            raise ValueError(f"{self.path}: the database has no material")
+        return float(json.loads(row["json"])["conductivity"])
+
+    def attempts(self, key: str) -> int:
+        return self.conn.execute("SELECT attempts FROM jobs WHERE key = ?", (key,)).fetchone()[0]
+
     def failures(self) -> list[dict]:
         rows = self.conn.execute("SELECT j.key, j.attempts, j.error, s.particles, "
                                  "s.target_porosity, s.ratio, s.seed FROM jobs j JOIN specs s "

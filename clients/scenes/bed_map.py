@@ -101,7 +101,7 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
         raise ValueError(f"needs the database ({db}) and the model ({model})")
     with Store(db) as store:
         data = dataset(store, "rot90")
-        k = _material_k(store)
+        k = store.material_conductivity()
     pick = pick_rves(data, *target_map())
     micro = MicrostructureSpec(kind="subregions", porosity=pick["porosity"].tolist(),
                                fabric=pick["f"].tolist())
@@ -141,9 +141,3 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
                         "total": time.perf_counter() - t0},
     }
 
-
-def _material_k(store) -> float:
-    import json
-
-    row = store.conn.execute("SELECT json FROM materials LIMIT 1").fetchone()
-    return float(json.loads(row["json"])["conductivity"]) if row else 100.0

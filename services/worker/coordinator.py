@@ -46,9 +46,7 @@ def run_campaign(store: Store, executor: Executor, max_attempts: int = 3, where:
                     raise
                 except Exception as err:  # noqa: BLE001 - the job's own failure
                     store.mark_failed(key, "".join(traceback.format_exception_only(err)).strip())
-                    attempts = store.conn.execute("SELECT attempts FROM jobs WHERE key = ?",
-                                                  (key,)).fetchone()[0]
-                    if attempts < max_attempts:
+                    if store.attempts(key) < max_attempts:
                         submit(key, spec_json)
                     elif progress is not None:
                         progress(1, failed=True)
