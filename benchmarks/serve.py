@@ -34,6 +34,10 @@ def main() -> None:
                          f"{j['median_s'] * 1e3:.2f} / {j['p99_s'] * 1e3:.2f} ms | "
                          f"{j['ratio_to_in_process']:.1f}× | {b['median_s'] * 1e3:.2f} / "
                          f"{b['p99_s'] * 1e3:.2f} ms | {b['ratio_to_in_process']:.1f}× |")
+        e = result["bare_echo_1280_binary"]
+        lines.append(f"\nBare uvicorn echo of the same 1 280-item binary body (no FastAPI, no "
+                     f"model), same session: {e['median_s'] * 1e3:.2f} ms median; the service's "
+                     f"binary round trip is {e['service_ratio']:.1f}× that.")
         c = result["concurrent"]
         lines.append(f"\n{c['clients']} concurrent clients, {c['items_per_request']} items per "
                      f"binary request: **{c['items_per_s']:.3g} items/s** (in-process "

@@ -73,6 +73,7 @@ def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int =
                               "ratio_to_in_process": statistics.median(times)
                               / row["in_process_median_s"]}
             rows.append(row)
+        echo = _echo_round_trip(repeats)
         eta, f = rng.uniform(0.11, 0.17, 1280), rng.uniform(-0.02, 0.06, 1280)
         done = [0] * clients
         stop = time.perf_counter() + seconds
@@ -92,12 +93,44 @@ def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int =
         elapsed = time.perf_counter() - t0
         floor_rate = 1280 / next(r for r in rows if r["items"] == 1280)["in_process_median_s"]
         rate = sum(done) * 1280 / elapsed
+        binary_1280 = next(r for r in rows if r["items"] == 1280)["binary"]["median_s"]
         return {"batches": rows,
+                "bare_echo_1280_binary": {**echo, "service_ratio": binary_1280
+                                          / echo["median_s"]},
                 "concurrent": {"clients": clients, "items_per_request": 1280,
                                "requests": sum(done), "seconds": elapsed,
                                "items_per_s": rate, "in_process_items_per_s": floor_rate,
                                "ratio_to_in_process": floor_rate / rate},
                 "note": "2 cores shared by server and clients"}
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def _echo_round_trip(repeats: int) -> dict:
+    """Median round trip of a 1 280-item binary body (4 columns) through a bare uvicorn echo."""
+    import httpx
+
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "grainheat.services.inference.echo",
+                             str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}/"
+    body = bytes(8 * 3 * 1280 + 8)
+    try:
+        with httpx.Client() as client:
+            deadline = time.time() + 30
+            while time.time() < deadline:
+                try:
+                    client.post(url, content=body)
+                    break
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                client.post(url, content=body)
+                times.append(time.perf_counter() - t0)
+        return {"median_s": statistics.median(times), "p99_s": _percentile(times, 99)}
     finally:
         proc.terminate()
         proc.wait(timeout=10)
