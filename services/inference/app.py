@@ -116,10 +116,13 @@ def create_app(settings: ServiceSettings) -> FastAPI:
             raise HTTPException(409, f"model refused, the old one stays: {err}") from None
         return {"model_sha256": new.sha256, "swaps": h.swaps}
 
-    @app.post("/v1/conductivity", dependencies=[Depends(authorized)],
-              openapi_extra=CONDUCTIVITY_DOC)
-    async def conductivity(request: Request, h: ModelHolder = Depends(holder)):
+    @app.post("/v1/conductivity", openapi_extra=CONDUCTIVITY_DOC)
+    async def conductivity(request: Request):
         """K for a batch of (η, f or F, k)."""
+        # the hot path checks the token and the model inline (no dependency resolution)
+        if settings.token and request.headers.get("authorization") != f"Bearer {settings.token}":
+            raise HTTPException(401, "missing or wrong API token (Authorization: Bearer …)")
+        h = holder()
         kind = request.headers.get("content-type", "").split(";")[0].strip()
         if kind not in ("application/json", BINARY):
             raise InputError(f"content type must be application/json or {BINARY}, got "
