@@ -31,6 +31,33 @@ def to_band(matrix: sp.spmatrix, width: int) -> np.ndarray:
     return band
 
 
+def cholesky_factors(matrix: sp.spmatrix, width: int):
+    """(lower, upper, 1/diag) of :func:`split_factors` from LAPACK's banded Cholesky.
+
+    For a symmetric positive definite M = Uᵀ U (U upper, D = diag U): L = Uᵀ D⁻¹ has a unit
+    diagonal and the upper factor is D U, so the same substitutions apply; no compiled
+    factorization is needed. Returns None if M is not positive definite.
+    """
+    from scipy.linalg import lapack
+
+    coo = sp.triu(matrix).tocoo()
+    n = matrix.shape[0]
+    ab = np.zeros((width + 1, n))
+    ab[width + coo.row - coo.col, coo.col] = coo.data
+    chol, info = lapack.dpbtrf(ab, lower=0)
+    if info != 0:
+        return None
+    d = chol[width]  # U[j, j]
+    lower = np.zeros((n, width))
+    upper = np.zeros((n, width))
+    for m in range(width):
+        # U[k, k + 1 + m] sits at chol[width - 1 - m, k + 1 + m]
+        u = chol[width - 1 - m, m + 1:]
+        lower[: n - 1 - m, m] = u / d[: n - 1 - m]
+        upper[m + 1:, m] = d[: n - 1 - m] * u
+    return lower, upper, 1.0 / (d * d)
+
+
 def strictly_diagonally_dominant(matrix: sp.spmatrix) -> bool:
     a = abs(matrix.tocsr())
     diag = a.diagonal()

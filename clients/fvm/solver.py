@@ -203,7 +203,7 @@ class TransientSolver:
         if self.scheme != "euler" or self.linear_solver != "splu":
             return None
         if self._banded is None:
-            from .banded import (band_lu, bandwidth_order, split_factors,
+            from .banded import (band_lu, bandwidth_order, cholesky_factors, split_factors,
                                  strictly_diagonally_dominant, to_band)
 
             grid = self.grid
@@ -215,9 +215,15 @@ class TransientSolver:
             t0 = time.perf_counter()
             perm = bandwidth_order(grid.nx, grid.ny)
             inverse = np.argsort(perm)
-            band = to_band(matrix.tocsr()[perm][:, perm], width)
-            band_lu(band, width)
-            self._banded = (perm, inverse, *split_factors(band, width))
+            permuted = matrix.tocsr()[perm][:, perm]
+            factors = None
+            if abs(permuted - permuted.T).max() <= 1e-14 * abs(permuted).max():
+                factors = cholesky_factors(permuted, width)  # LAPACK, nothing to compile
+            if factors is None:
+                band = to_band(permuted, width)
+                band_lu(band, width)
+                factors = split_factors(band, width)
+            self._banded = (perm, inverse, *factors)
             self.stats.factorizations += 1
             self.stats.time_factorization += time.perf_counter() - t0
         return self._banded or None

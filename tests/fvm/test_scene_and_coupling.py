@@ -125,3 +125,20 @@ def test_bad_scene_file_is_named(tmp_path, text, expect):
     path.write_text(text)
     with pytest.raises(SceneError, match=expect):
         load_scene(path)
+
+
+def test_fast_path_with_a_nonsymmetric_matrix_uses_the_compiled_lu():
+    """Small K_xy with a large C/dt: still diagonally dominant, not symmetric."""
+    grid = Grid.uniform(1.0, 0.5, 12, 5)
+    bcs = {"left": BC("temperature", 0.0), "right": BC(), "top": BC(),
+           "bottom": BC("temperature", 100.0)}
+    k = np.column_stack([np.linspace(5, 50, grid.n), np.full(grid.n, 20.0),
+                         np.linspace(0.1, 0.4, grid.n)])
+    fast = TransientSolver(grid, 2e6, k, bcs, 0.0, 1.0)
+    slow = TransientSolver(grid, 2e6, k, bcs, 0.0, 1.0)
+    assert abs(fast.operator.matrix - fast.operator.matrix.T).max() > 0
+    fast.march(50)
+    assert fast._banded  # compiled band LU path
+    for _ in range(50):
+        slow.step()
+    assert fast.temperature == pytest.approx(slow.temperature, rel=1e-11, abs=1e-12)
