@@ -224,6 +224,7 @@ class TransientSolver:
                 band_lu(band, width)
                 factors = split_factors(band, width)
             self._banded = (perm, inverse, *factors)
+            _load_march(*factors)  # the compiled loop's one-off load counts as set-up
             self.stats.factorizations += 1
             self.stats.time_factorization += time.perf_counter() - t0
         return self._banded or None
@@ -236,6 +237,16 @@ class TransientSolver:
         """Volume-weighted mean temperature, K."""
         v = self.grid.volumes
         return float(v @ self.temperature / v.sum())
+
+
+def _load_march(lower, upper, inv_diag) -> None:
+    """Call the compiled march for zero steps (loads it from numba's cache)."""
+    from .banded import march
+
+    n = inv_diag.shape[0]
+    march(0, lower, upper, inv_diag, np.ones(n), np.zeros(n), np.zeros(n),
+          np.zeros(0, np.int64), np.ones(n), np.zeros((0, 0)), np.zeros(0),
+          np.zeros(0, np.int64), np.zeros((0, n)))
 
 
 def solve_steady(grid: Grid, conductivity, bcs: dict[str, BoundaryCondition],
