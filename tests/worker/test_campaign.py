@@ -125,3 +125,44 @@ def test_bad_campaign_file_names_the_field(tmp_path, text, expect):
     path.write_text(text)
     with pytest.raises(CampaignError, match=expect):
         load_campaign(path)
+
+
+def test_cli_campaign_on_a_dask_scheduler_with_grainheat_workers(tmp_path):
+    """The commands the compose stack runs: a scheduler, `grainheat worker` processes, and
+    `grainheat campaign run --scheduler tcp://…` as the single writer."""
+    distributed = pytest.importorskip("distributed")
+    campaign_file = tmp_path / "c.toml"
+    campaign_file.write_text('name = "dask"\nparticles = 40\nseed = 11\nporosities = [0.13]\n'
+                             'ratios = [1.0, 0.0]\n[protocol]\nwall_speed = 0.02\n')
+    db = tmp_path / "db.sqlite"
+    cli = [sys.executable, "-m", "grainheat.clients.cli"]
+    subprocess.run([*cli, "campaign", "plan", "--file", str(campaign_file), "--db", str(db)],
+                   check=True, capture_output=True)
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                                  "--host", "127.0.0.1", "--port", str(port),
+                                  "--dashboard-address", "127.0.0.1:0"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 start_new_session=True)
+    worker = subprocess.Popen([*cli, "worker", "--scheduler", address, "--nworkers", "1"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    try:
+        with distributed.Client(address, timeout=60) as client:
+            client.wait_for_workers(1, timeout=60)
+        out = subprocess.run([*cli, "campaign", "run", "--db", str(db), "--scheduler",
+                              address, "--json"], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+    finally:
+        for proc in (worker, scheduler):
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=30)
+    import json
+
+    result = json.loads(out.stdout)
+    assert result["counts"]["done"] == 2 and "dask cluster" in result["where"]
