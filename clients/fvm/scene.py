@@ -31,12 +31,11 @@ Sides not given are insulated.
 from __future__ import annotations
 
 import time
-import tomllib
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .coupling import FieldProvider, Microstructure, OnlineCoupling
 from .grid import Grid
@@ -150,19 +149,9 @@ class Scene(_Strict):
 
 def load_scene(path: Path) -> tuple[Scene, Path]:
     """Parse and validate a scene file; errors name the field (:class:`SceneError`)."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SceneError(f"{path}: no such scene file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{path}: not valid TOML: {err}") from None
-    try:
-        return Scene(**raw), path.parent
-    except ValidationError as err:
-        lines = [f"{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e.get('input')!r})"
-                 for e in err.errors()]
-        raise SceneError(f"{path}: " + "; ".join(lines)) from None
+    from grainheat.services.toml_config import load_toml_model
+
+    return load_toml_model(path, Scene, SceneError), Path(path).parent
 
 
 def _cell_field(value, grid: Grid, name: str):

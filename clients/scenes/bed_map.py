@@ -11,10 +11,6 @@ service on a free loopback port and stops it after.
 from __future__ import annotations
 
 import argparse
-import os
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -58,35 +54,6 @@ def pick_rves(data: dict, eta: np.ndarray, f: np.ndarray) -> dict:
     return pick
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def start_service(model: Path) -> tuple[subprocess.Popen, str]:
-    """``grainheat serve`` on a free loopback port, once /readyz answers."""
-    import httpx
-
-    port = _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "grainheat.clients.cli", "serve", "--port",
-                             str(port), "--model", str(model)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "GRAINHEAT_API_TOKEN": ""})
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(f"the service did not start: {proc.stderr.read()[-2000:]}")
-        try:
-            if httpx.get(url + "/readyz", timeout=1.0).status_code == 200:
-                return proc, url
-        except httpx.HTTPError:
-            time.sleep(0.1)
-    proc.kill()
-    raise RuntimeError("the service did not become ready in 60 s")
-
-
 def cmd_bed_map(args: argparse.Namespace) -> dict:
     from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
                                              run_scene)
@@ -113,6 +80,8 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
                                          kxy=(k * pick["kxy"]).tolist())})
     out = args.out
     without_ml = run_scene(direct, base, out / "without_ml" if out else None)
+    from grainheat.services.inference.launch import start_service, stop_service
+
     proc, url = start_service(model)
     try:
         t_ml = time.perf_counter()
@@ -121,8 +90,7 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
         with_ml = run_scene(ml_scene, base, out / "with_ml" if out else None)
         t_ml = time.perf_counter() - t_ml
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop_service(proc)
     diffs = {"mean": max(abs(with_ml["mean_temperature_k"][t] - without_ml["mean_temperature_k"][t])
                          for t in without_ml["mean_temperature_k"])}
     for probe in without_ml["probes_k"]:

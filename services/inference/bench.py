@@ -8,8 +8,6 @@ throughput in items/s is reported.
 """
 from __future__ import annotations
 
-import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -18,11 +16,7 @@ import time
 
 import numpy as np
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from .launch import free_port, start_service, stop_service
 
 
 def _percentile(values, q):
@@ -30,26 +24,13 @@ def _percentile(values, q):
 
 
 def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int = 4) -> dict:
-    import httpx
-
     from grainheat.clients.api.client import ConductivityClient
 
     from .surrogate import Surrogate, default_model_path
 
     model = Surrogate(default_model_path())
-    port = _free_port()
-    url = f"http://127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "grainheat.clients.cli", "serve", "--port",
-                             str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env={**os.environ, "GRAINHEAT_API_TOKEN": ""})
+    proc, url = start_service(default_model_path())
     try:
-        deadline = time.time() + 60
-        while time.time() < deadline:
-            try:
-                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.1)
         rng = np.random.default_rng(0)
         rows = []
         for n in (1, 1280, 100_000):
@@ -103,15 +84,14 @@ def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int =
                                "ratio_to_in_process": floor_rate / rate},
                 "note": "2 cores shared by server and clients"}
     finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+        stop_service(proc)
 
 
 def _echo_round_trip(repeats: int) -> dict:
     """Median round trip of a 1 280-item binary body (4 columns) through a bare uvicorn echo."""
     import httpx
 
-    port = _free_port()
+    port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "grainheat.services.inference.echo",
                              str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}/"

@@ -17,7 +17,6 @@ A campaign file (all keys optional but ``name``)::
 """
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -85,18 +84,11 @@ PRESETS = {"paper": Campaign(name="paper")}
 
 def load_campaign(path: Path) -> Campaign:
     """Read a campaign TOML; any bad field raises :class:`CampaignError` naming it."""
-    path = Path(path)
+    from ..toml_config import load_toml_model, validation_lines
+
+    campaign = load_toml_model(path, Campaign, CampaignError)
     try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise CampaignError(f"{path}: no such campaign file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise CampaignError(f"{path}: not valid TOML: {err}") from None
-    try:
-        campaign = Campaign(**raw)
         campaign.specs()
     except ValidationError as err:
-        lines = [f"{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e.get('input')!r})"
-                 for e in err.errors()]
-        raise CampaignError(f"{path}: " + "; ".join(lines)) from None
+        raise CampaignError(f"{path}: " + validation_lines(err)) from None
     return campaign

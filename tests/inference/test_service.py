@@ -260,7 +260,7 @@ def test_fvm_http_provider_equals_in_process(server, tmp_path):
             assert b["probes_k"][probe][t] == pytest.approx(a["probes_k"][probe][t], abs=1e-12)
 
 
-def test_schemathesis_finds_no_server_error(server):
+def test_schemathesis_finds_no_server_error(server, tmp_path):
     """Property-based requests from the OpenAPI spec (bounded): never a 5xx."""
     import shutil
     import subprocess
@@ -272,6 +272,6 @@ def test_schemathesis_finds_no_server_error(server):
         pytest.skip("schemathesis is not installed")
     out = subprocess.run([cli, "run", server + "/openapi.json", "--checks",
                           "not_a_server_error", "--max-examples", "30", "--seed", "1"],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stdout[-3000:]
     assert "passed" in out.stdout

@@ -1,0 +1,31 @@
+"""Typed TOML files: parse, validate with a pydantic model, and report every bad field."""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+M = TypeVar("M", bound=BaseModel)
+
+
+def load_toml_model(path: Path, model: type[M], error: type[Exception]) -> M:
+    """``model(**toml)``; a missing file, bad TOML or bad field raises ``error`` naming it."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{path}: not valid TOML: {err}") from None
+    try:
+        return model(**raw)
+    except ValidationError as err:
+        raise error(f"{path}: " + validation_lines(err)) from None
+
+
+def validation_lines(err: ValidationError) -> str:
+    """``field.path: message (got value)`` for each error, joined by '; '."""
+    return "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e.get('input')!r})"
+                     for e in err.errors())
