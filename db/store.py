@@ -172,6 +172,7 @@ class Store:
 
     # ------------------------------------------------------------------ models
     def add_model(self, sha256: str, file: str, dataset_hash: str, card: dict) -> None:
+        """Register a model; ``file`` is relative to the database's folder."""
         with self.transaction() as c:
             c.execute("INSERT OR REPLACE INTO models VALUES (?, ?, ?, ?, ?)",
                       (sha256, file, dataset_hash, json.dumps(card), time.time()))

@@ -40,9 +40,10 @@ def choose_model(model: Path | None, db: Path | None) -> Path:
     if Path(path).exists():
         with Store(path) as store:
             models = store.models()
-        for row in models:
-            if Path(row["file"]).exists():
-                return Path(row["file"])
+        for row in models:  # newest first; files are relative to the database's folder
+            candidate = Path(path).parent / row["file"]
+            if candidate.exists():
+                return candidate
     from .surrogate import default_model_path
 
     return default_model_path()

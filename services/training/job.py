@@ -1,6 +1,7 @@
 """The training job: database → split → fit → ONNX + card → models table (+ figures)."""
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -55,7 +56,9 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     from .card import load_card
 
     card = load_card(model_path)
-    store.add_model(card["sha256"], str(model_path), card["dataset_sha256"], card)
+    # the file is recorded relative to the database's folder, so the record travels with it
+    store.add_model(card["sha256"], os.path.relpath(model_path.resolve(), store.path.parent.resolve()),
+                    card["dataset_sha256"], card)
     files = {"model": str(model_path), "card": str(path)}
     if figures is not None:
         from .figures import plot_all

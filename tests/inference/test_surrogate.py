@@ -73,3 +73,14 @@ def test_onnx_provider_feeds_the_fvm_coupling():
     assert k.shape == (4, 3) and np.all(k[:, 2] == 0)
     assert k[0, 0] > k[1, 0] > k[2, 0]  # denser beds conduct better
     assert provider.cells_outside == 1
+
+
+def test_serve_picks_the_newest_model_recorded_in_the_database(tmp_path):
+    from grainheat.db.store import default_db_path
+    from grainheat.services.inference.cli import choose_model
+
+    for name in ("grainheat.sqlite", "surrogate.onnx", "surrogate.card.json"):
+        shutil.copy(default_db_path().parent / name, tmp_path / name)
+    chosen = choose_model(None, tmp_path / "grainheat.sqlite")
+    assert chosen == tmp_path / "surrogate.onnx"  # relative to the database, not the cwd
+    assert Surrogate(chosen).sha256 == Surrogate(MODEL).sha256
