@@ -1,6 +1,6 @@
 """Frozen-network heat: run time against error for the time step and scheme.
 
-13 500-disk lattice packing (``services.dem.bench.lattice_packing``) in the SPEC.md §6 box,
+13 500-disk lattice packing (``services.dem.bench.heated_lattice``) in the SPEC.md §6 box,
 bottom wall 100 K, 5000 s. The reference is BDF2 at dt = 0.25 s; the error is the largest
 |T − T_ref| over all disks at t = 500, 1000, 2000 and 5000 s.
 
@@ -16,11 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from _tables import replace_section
-from grainheat.services.dem.bench import lattice_packing
-from grainheat.services.dem.driver import DemSimulation
-from grainheat.services.dem.params import Material, RunSettings
-from grainheat.services.dem.state import Particles, Walls
-from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
+from grainheat.services.dem.bench import heated_lattice
+from grainheat.services.dem.thermal import FrozenNetwork
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMES = [500.0, 1000.0, 2000.0, 5000.0]
@@ -31,16 +28,9 @@ def main() -> None:
     parser.add_argument("--write", action="store_true")
     parser.add_argument("--particles", type=int, default=13500)
     args = parser.parse_args()
-    width, height = 2.5384, 0.5077
-    pk = lattice_packing(args.particles, width, height)
-    m = Material()
-    q = Particles.at_rest(pk[:, :2], pk[:, 2], m.density)
-    w = Walls.box(0, width, 0, height, temperature=(0, 0, 100.0, 0),
-                  fixed_temperature=(False, False, True, False))
-    sim = DemSimulation(q, w, m, RunSettings(skin=1e-4))
-    sim.rebuild_list()
-    graph = contact_graph(q.position, q.radius, q.mass, w.position, w.temperature,
-                          w.fixed_temperature, m.conductivity, m.heat_capacity, sim.list_pairs())
+    sim = heated_lattice(args.particles)
+    q = sim.particles
+    graph = sim.conductance_graph()
     _, reference = FrozenNetwork(graph).integrate(np.zeros(q.n), 5000.0, 0.25, "bdf2", TIMES)
     rows = []
     for scheme in ("euler", "bdf2"):

@@ -37,17 +37,11 @@ def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
 def cmd_uniform_bed(args: argparse.Namespace) -> dict:
     from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
                                              run_scene)
-    from grainheat.services.rve.cli import PhaseBar, make_spec
-    from grainheat.services.rve.protocol import run_rve
+    from grainheat.services.rve.cli import run_with_bar, write_files
 
     t0 = time.perf_counter()
-    spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
-                     seed=args.seed)
-    bar = PhaseBar(spec.porosity)
-    try:
-        rve = run_rve(spec, progress=bar)
-    finally:
-        bar.close()
+    rve = run_with_bar(args)
+    spec = rve.spec
     t_rve = time.perf_counter() - t0
     h = rve.homogenized
     k = spec.material.conductivity
@@ -76,9 +70,5 @@ def cmd_uniform_bed(args: argparse.Namespace) -> dict:
     result["wall_time_s"] = {"rve": t_rve, "fvm": fvm["wall_time_s"],
                              "total": time.perf_counter() - t0}
     if args.out is not None:
-        from grainheat.db.h5 import save_rve
-        from grainheat.services.rve.figures import plot_rve
-
-        result["rve"]["files"] = {"packing": str(save_rve(args.out / "rve.h5", rve)),
-                                  "figure": str(plot_rve(rve, args.out / "rve.png"))}
+        result["rve"]["files"] = write_files(rve, args.out)
     return result

@@ -121,6 +121,22 @@ def lattice_packing(n: int, width: float, height: float, seed: int = 0) -> np.nd
     return np.column_stack([x, y, radius])
 
 
+def heated_lattice(n: int = 13500):
+    """:func:`lattice_packing` in the SPEC.md §6 box (2.5384 × 0.5077 m), bottom wall at
+    100 K, the others insulated, SPEC.md §1 material: a static DEM state for heat benchmarks."""
+    from .driver import DemSimulation
+    from .params import Material
+    from .state import Particles, Walls
+
+    width, height = 2.5384, 0.5077
+    packing = lattice_packing(n, width, height)
+    material = Material()
+    particles = Particles.at_rest(packing[:, :2], packing[:, 2], material.density)
+    walls = Walls.box(0.0, width, 0.0, height, temperature=(0, 0, 100.0, 0),
+                      fixed_temperature=(False, False, True, False))
+    return DemSimulation(particles, walls, material, RunSettings(skin=1e-4))
+
+
 def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
                        explicit_window: float = 100.0) -> dict:
     """Frozen-network heating of a ≈``n``-disk packing (SPEC.md §6 box and conditions).
@@ -130,24 +146,13 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     model (forward Euler at half its stable step) runs ``explicit_window`` s, and both
     are compared at the window's end.
     """
-    from .driver import DemSimulation
-    from .params import Material
-    from .state import Particles, Walls
-    from .thermal import (FrozenNetwork, conductance_sums, contact_graph, explicit_stable_step,
+    from .thermal import (FrozenNetwork, conductance_sums, explicit_stable_step,
                           integrate_explicit_heat)
 
-    width, height = 2.5384, 0.5077
-    packing = lattice_packing(n, width, height)
-    material = Material()
-    particles = Particles.at_rest(packing[:, :2], packing[:, 2], material.density)
-    walls = Walls.box(0.0, width, 0.0, height, temperature=(0, 0, 100.0, 0),
-                      fixed_temperature=(False, False, True, False))
-    sim = DemSimulation(particles, walls, material, RunSettings(skin=1e-4))
+    sim = heated_lattice(n)
+    particles, walls, material = sim.particles, sim.walls, sim.material
     t0 = time.perf_counter()
-    sim.rebuild_list()
-    graph = contact_graph(particles.position, particles.radius, particles.mass,
-                          walls.position, walls.temperature, walls.fixed_temperature,
-                          material.conductivity, material.heat_capacity, sim.list_pairs())
+    graph = sim.conductance_graph()
     network = FrozenNetwork(graph)
     t_build = time.perf_counter() - t0
     volume = particles.radius**2

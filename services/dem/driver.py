@@ -252,6 +252,17 @@ class DemSimulation:
         touching = d < r[pairs[:, 0]] + r[pairs[:, 1]]
         return pairs[touching], self.ft[: self.start[-1]][touching]
 
+    def conductance_graph(self):
+        """The frozen conductance graph of the current state (Eq. 11), for
+        :class:`.thermal.FrozenNetwork`; rebuilds the Verlet list first."""
+        from .thermal import contact_graph
+
+        q, w, m = self.particles, self.walls, self.material
+        self.rebuild_list()
+        return contact_graph(q.position, q.radius, q.mass, w.position, w.temperature,
+                             w.fixed_temperature, m.conductivity, m.heat_capacity,
+                             self.list_pairs())
+
     def energy(self) -> dict:
         """Kinetic, rotational and elastic (normal + tangential spring) energy, J (per metre).
 

@@ -68,24 +68,34 @@ class PhaseBar:
         self.bar.close()
 
 
-def cmd_rve(args: argparse.Namespace) -> dict:
+def run_with_bar(args: argparse.Namespace):
+    """The RVE of ``--particles --porosity --ratio --seed``, with the phase progress bar."""
     from .protocol import run_rve
 
     spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
                      seed=args.seed)
     bar = PhaseBar(spec.porosity)
     try:
-        result = run_rve(spec, progress=bar)
+        return run_rve(spec, progress=bar)
     finally:
         bar.close()
+
+
+def write_files(result, out: Path) -> dict:
+    """``out/rve.h5`` (final packing, contacts) and ``out/rve.png`` (Fig. 4)."""
+    from grainheat.db.h5 import save_rve
+
+    from .figures import plot_rve
+
+    return {"packing": str(save_rve(out / "rve.h5", result)),
+            "figure": str(plot_rve(result, out / "rve.png"))}
+
+
+def cmd_rve(args: argparse.Namespace) -> dict:
+    result = run_with_bar(args)
     summary = result.summary()
     if args.out is not None:
-        from grainheat.db.h5 import save_rve
-
-        from .figures import plot_rve
-
-        summary["files"] = {"packing": str(save_rve(args.out / "rve.h5", result)),
-                            "figure": str(plot_rve(result, args.out / "rve.png"))}
+        summary["files"] = write_files(result, args.out)
     return summary
 
 

@@ -8,8 +8,8 @@ import pytest
 from grainheat.services.dem import contact_laws as cl
 from grainheat.services.dem.params import Material
 from grainheat.services.dem.state import Walls
-from grainheat.services.dem.thermal import (FrozenNetwork, conductance_sums, contact_graph,
-                                            explicit_stable_step, integrate_explicit_heat)
+from grainheat.services.dem.thermal import (FrozenNetwork, conductance_sums, explicit_stable_step,
+                                            integrate_explicit_heat)
 
 from .helpers import random_dense_packing, simulation
 
@@ -19,10 +19,7 @@ CP = 100.0
 
 
 def _graph(sim):
-    q, w = sim.particles, sim.walls
-    sim.rebuild_list()
-    return contact_graph(q.position, q.radius, q.mass, w.position, w.temperature,
-                         w.fixed_temperature, K, CP, sim.list_pairs())
+    return sim.conductance_graph()  # the test material has K = 100, CP = 100 (SPEC §1)
 
 
 def _squeezed_pair(**settings):
