@@ -35,7 +35,7 @@ from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.thermal import overlap_chords
 from .classify import considered, touches_wall
 from .compression import compression_scene, steps_to_box_porosity
-from .homogenize import Homogenized, contact_pairs, homogenize
+from .homogenize import Homogenized, homogenize
 from .hull import HullError
 
 CODE_VERSION = "rve-1"
@@ -149,21 +149,17 @@ def measure(sim: DemSimulation, overlap_corrected: bool = False) -> Homogenized:
                       overlap_corrected)
 
 
-def _considered_share(sim: DemSimulation) -> float:
-    """Share of the disks that are in at least one considered contact."""
-    q = sim.particles
-    pairs = contact_pairs(q.position, q.radius, sim.list_pairs())
-    internal = ~touches_wall(q.position, q.radius, sim.walls.position)
-    members = np.unique(pairs[considered(pairs, internal)])
-    return members.size / q.n
-
-
 def _hull_porosity(sim: DemSimulation, settings: ProtocolSettings) -> float | None:
-    """η in the hull, or None while the stop test is not armed."""
-    if _considered_share(sim) < settings.arm_fraction:
+    """η in the hull, or None while the stop test is not armed (fewer than
+    ``arm_fraction`` of the disks in considered contacts)."""
+    q = sim.particles
+    pairs, _ = sim.contacts()
+    internal = ~touches_wall(q.position, q.radius, sim.walls.position)
+    if np.unique(pairs[considered(pairs, internal)]).size < settings.arm_fraction * q.n:
         return None
     try:
-        return measure(sim, settings.overlap_corrected).porosity
+        return homogenize(q.position, q.radius, sim.walls.position, pairs,
+                          settings.overlap_corrected).porosity
     except (HullError, ValueError):
         return None
 
