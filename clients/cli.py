@@ -18,6 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.dem import cli as dem_cli
     from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.clients.scenes import bed_map, uniform_bed
+    from grainheat.clients.scenes.validation import cli as validation_cli
     from grainheat.db import cli as db_cli
     from grainheat.services.inference import cli as inference_cli
     from grainheat.services.training import cli as training_cli
@@ -33,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = dem_cli.register(sub)
     fvm_cli.register(sub, bench)
     bed_map.register(uniform_bed.register(sub))
+    validation_cli.register(sub)
     worker_cli.register(sub)
     db_cli.register(sub)
     training_cli.register(sub)

@@ -240,8 +240,14 @@ def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
     return FieldProvider(field)
 
 
-def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None) -> dict:
-    """Run a scene; returns probes, mean temperature, profiles and the coupling report."""
+def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
+              keep_arrays: bool = False) -> dict:
+    """Run a scene; returns probes, mean temperature, profiles and the coupling report.
+
+    With ``keep_arrays``, ``result["arrays"]`` holds the numpy series for callers that compare
+    runs (not JSON): ``times`` (s, every step), ``mean`` (K), ``probes`` ({name: K}),
+    ``snapshots`` ({output time: T per cell, K}).
+    """
     t_start = time.perf_counter()
     g = scene.grid
     grid = Grid.graded(scene.domain.lx, scene.domain.ly, g.nx, g.ny, g.grading_x, g.grading_y)
@@ -308,6 +314,9 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None) 
 
         result["files"] = write_outputs(Path(out), grid, solver, times, mean_series,
                                         probe_series, snapshots, profiles, micro)
+    if keep_arrays:
+        result["arrays"] = {"times": times, "mean": mean_series, "probes": probe_series,
+                            "snapshots": snapshots}
     result["wall_time_s"] = time.perf_counter() - t_start
     return result
 

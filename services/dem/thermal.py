@@ -214,11 +214,13 @@ class FrozenNetwork:
 
     def integrate(self, temperature: np.ndarray, t_end: float, dt: float,
                   scheme: str = "bdf2", output_times: np.ndarray | None = None,
-                  progress=None) -> tuple[np.ndarray, np.ndarray]:
+                  progress=None, observe=None) -> tuple[np.ndarray, np.ndarray]:
         """Integrate from T(0) = ``temperature`` (K, [n]) to ``t_end`` (s) with step ``dt`` (s).
 
         Returns ``(times, temperatures)``: the output times (s, [m]; default every step) and
         the disk temperatures there (K, [m, n]). Output times are rounded to whole steps.
+        ``observe(step, T)``, if given, is called after every step with the new temperatures
+        (a view: copy what you keep), e.g. to record a few disks at every step.
         """
         if scheme not in self.SCHEMES:
             raise ValueError(f"scheme must be one of {self.SCHEMES}, got {scheme!r}")
@@ -244,6 +246,8 @@ class FrozenNetwork:
             else:
                 t_next = bdf2.solve(c * (2.0 * t_now - 0.5 * t_prev) + dt * self.source)
             t_prev, t_now = t_now, t_next
+            if observe is not None:
+                observe(step, t_now)
             if record[step]:
                 outputs.append(t_now.copy())
             if progress is not None:

@@ -1,0 +1,143 @@
+"""``grainheat validate``: the validation scene from the shipped packing, database and model,
+through the real inference service (started on a free loopback port, stopped after)."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from grainheat.clients.cli import add_json_flag
+
+    p = sub.add_parser(
+        "validate",
+        help="the validation scene: a 13 500-disk DEM reference box heated from below "
+             "against the FVM without ML (direct K) and with ML (the service)")
+    p.add_argument("--db", type=Path, default=None,
+                   help="database whose newest model is used (default: the shipped one)")
+    p.add_argument("--model", type=Path, default=None,
+                   help="the .onnx surrogate (default: the newest in the database, else the "
+                        "shipped db/data/surrogate.onnx)")
+    p.add_argument("--packing", type=Path, default=None,
+                   help="the reference packing (default: the shipped "
+                        "db/data/validation_packing.h5)")
+    p.add_argument("--regenerate", action="store_true",
+                   help="remake the reference packing by DEM first (about 1.5 min at full "
+                        "size) and write it to --packing")
+    p.add_argument("--particles", type=int, default=None,
+                   help="with --regenerate: number of disks (default 13 500); the box keeps "
+                        "the paper's 5 : 1 shape and its box porosity")
+    p.add_argument("--seed", type=int, default=None, help="with --regenerate: the seed")
+    p.add_argument("--wall-speed", type=float, default=None,
+                   help="with --regenerate: wall speed after the fast approach, m/s "
+                        "(default 0.02)")
+    p.add_argument("--heat-dt", type=float, default=2.0,
+                   help="DEM heat step on the frozen network, s (BDF2; default 2)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="write the report there: validation.md and figures/validation_*.png "
+                        "(the shipped report: --out docs)")
+    add_json_flag(p)
+    p.set_defaults(func=cmd_validate)
+
+
+def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None):
+    """The default (paper) spec, or a smaller box of the same shape and box porosity."""
+    from grainheat.services.dem.params import ParameterError
+
+    from .packing import PackingSpec
+
+    base = PackingSpec()
+    update: dict = {}
+    if particles is not None:
+        if particles < 10 or particles > 200_000:
+            raise ParameterError(f"--particles: allowed 10 ... 200000 (got {particles})")
+        scale = (particles / base.particles) ** 0.5
+        update.update(particles=particles, width=base.width * scale,
+                      height=base.height * scale)
+    if seed is not None:
+        if seed < 0:
+            raise ParameterError(f"--seed: must be >= 0 (got {seed})")
+        update["seed"] = seed
+    if wall_speed is not None:
+        if not 0 < wall_speed <= 5.0:
+            raise ParameterError(f"--wall-speed: allowed (0, 5] m/s (got {wall_speed})")
+        update["wall_speed"] = wall_speed
+    return PackingSpec(**{**base.model_dump(), **update})
+
+
+class StepBar:
+    """tqdm bar over steps, one phase at a time (stderr)."""
+
+    def __init__(self, desc: str):
+        from tqdm import tqdm
+
+        self.bar = tqdm(desc=desc, unit="step", unit_scale=True, leave=False)
+
+    def phase(self, phase: str, steps: int) -> None:
+        self.bar.set_postfix_str(phase, refresh=False)
+        self.bar.update(steps)
+
+    def heat(self, step: int, total: int) -> None:
+        if self.bar.total != total:
+            self.bar.reset(total)
+        self.bar.update(step - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def cmd_validate(args: argparse.Namespace) -> dict:
+    import logging
+
+    from grainheat.services.inference.cli import choose_model
+
+    from .packing import command_line, default_packing_path, load_packing, make_packing, \
+        save_packing
+    from .scene import ValidationSettings, run_validation
+
+    log = logging.getLogger("grainheat.validate")
+    path = args.packing or default_packing_path()
+    if not args.regenerate and (args.particles, args.seed, args.wall_speed) != (None,) * 3:
+        raise ValueError("--particles, --seed and --wall-speed need --regenerate")
+    if not (args.heat_dt > 0 and args.heat_dt <= 50):
+        raise ValueError(f"--heat-dt: allowed (0, 50] s (got {args.heat_dt})")
+    model = choose_model(args.model, args.db)
+    if not Path(model).is_file():
+        raise ValueError(f"no model file at {model}")
+    made = None
+    if args.regenerate:
+        spec = packing_spec(args.particles, args.seed, args.wall_speed)
+        log.info("making the reference packing: %d disks in %.4g m × %.4g m", spec.particles,
+                 spec.width, spec.height)
+        bar = StepBar("packing")
+        try:
+            packing = make_packing(spec, bar.phase, command=command_line())
+        finally:
+            bar.close()
+        save_packing(packing, path)
+        made = packing.provenance
+    else:
+        packing = load_packing(path)
+    bar = StepBar("dem heat")
+    try:
+        result = run_validation(packing, Path(model),
+                                ValidationSettings(heat_dt=args.heat_dt), progress=bar.heat)
+    finally:
+        bar.close()
+    arrays = result.pop("arrays")
+    result["packing"]["file"] = _relative(path)
+    result["packing"]["provenance"] = packing.provenance
+    if made is not None:
+        result["packing"]["made_now"] = True
+    if args.out is not None:
+        from .report import write_report
+
+        result["files"] = write_report(Path(args.out), result, arrays, packing)
+    return result
+
+
+def _relative(path: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)

@@ -1,0 +1,370 @@
+"""The validation report: figures (the source's Figs. 10–20) and ``validation.md``.
+
+Everything here is drawn from the result of :func:`.scene.run_validation`; nothing is
+computed that the JSON does not also hold, except the curves themselves.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .scene import OUTPUT_TIMES, TEMPERATURE_SCALE
+
+RUN_LABELS = {"without_ml": "FVM without ML (direct K)", "with_ml": "FVM with ML (service)"}
+RUN_STYLES = {"without_ml": dict(color="tab:blue", ls="--"),
+              "with_ml": dict(color="tab:red", ls=":")}
+
+
+def _disks(ax, packing, values=None, cmap="inferno", vmin=0.0, vmax=100.0):
+    from matplotlib.collections import EllipseCollection
+
+    d = 2 * packing.radius
+    coll = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=packing.position,
+                             offset_transform=ax.transData, linewidths=0)
+    if values is None:
+        coll.set_facecolor("0.55")
+    else:
+        coll.set_array(values)
+        coll.set_cmap(cmap)
+        coll.set_clim(vmin, vmax)
+    ax.add_collection(coll)
+    w = packing.walls
+    ax.set_xlim(w[0], w[1])
+    ax.set_ylim(w[2], w[3])
+    ax.set_aspect("equal")
+    return coll
+
+
+def _map(ax, fig, table, extent, title, cmap="viridis", fmt="{:.3f}", vmin=None, vmax=None):
+    im = ax.imshow(table, origin="lower", extent=extent, cmap=cmap, aspect="equal",
+                   vmin=vmin, vmax=vmax)
+    rows, cols = table.shape
+    for r in range(rows):
+        for c in range(cols):
+            x = extent[0] + (c + 0.5) * (extent[1] - extent[0]) / cols
+            y = extent[2] + (r + 0.5) * (extent[3] - extent[2]) / rows
+            ax.text(x, y, fmt.format(table[r, c]), ha="center", va="center", fontsize=6,
+                    color="w")
+    ax.set_title(title, fontsize=9)
+    fig.colorbar(im, ax=ax, shrink=0.8)
+
+
+def figure_packing(path: Path, packing, maps, result) -> Path:
+    """Fig. 10–11: the packing with its sub-region grid, and the maps of η and f."""
+    import matplotlib.pyplot as plt
+
+    w, h = packing.spec.width, packing.spec.height
+    extent = (0, w, 0, h)
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.2))
+    _disks(axes[0], packing)
+    for x in maps.x_edges:
+        axes[0].axvline(x, color="k", lw=0.6)
+    for y in maps.y_edges:
+        axes[0].axhline(y, color="k", lw=0.6)
+    for name, (px, py) in result["probes_m"].items():
+        axes[0].plot(px, py, "o", color="gold", ms=5, mec="k")
+        axes[0].annotate(name, (px, py), xytext=(4, 4), textcoords="offset points",
+                         fontsize=8, color="k", weight="bold")
+    axes[0].set_title(f"reference packing: {packing.n} disks, mean porosity "
+                      f"{maps.porosity.mean():.4f}, 10 × 2 sub-regions, probes A and B",
+                      fontsize=9)
+    _map(axes[1], fig, maps.porosity, extent, "porosity η per sub-region", fmt="{:.3f}")
+    _map(axes[2], fig, maps.scalar_fabric, extent, "fabric f = Fxx − Fyy per sub-region",
+         cmap="coolwarm", fmt="{:+.3f}", vmin=-0.1, vmax=0.1)
+    for ax in axes:
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("y (m)", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def figure_conductivity(path: Path, packing, maps, ml_k, inside) -> Path:
+    """Fig. 15: K per sub-region, directly homogenized and from the service, W/(m·K)."""
+    import matplotlib.pyplot as plt
+
+    k = packing.spec.material.conductivity
+    extent = (0, packing.spec.width, 0, packing.spec.height)
+    direct = k * maps.conductivity
+    lo = float(min(direct[..., :2].min(), ml_k[..., :2].min()))
+    hi = float(max(direct[..., :2].max(), ml_k[..., :2].max()))
+    fig, axes = plt.subplots(3, 2, figsize=(12, 5.6))
+    _map(axes[0, 0], fig, direct[..., 0], extent, "Kxx direct (Eq. 17)", fmt="{:.1f}",
+         vmin=lo, vmax=hi)
+    _map(axes[0, 1], fig, direct[..., 1], extent, "Kyy direct (Eq. 17)", fmt="{:.1f}",
+         vmin=lo, vmax=hi)
+    _map(axes[1, 0], fig, ml_k[..., 0], extent, "Kxx from the service", fmt="{:.1f}",
+         vmin=lo, vmax=hi)
+    _map(axes[1, 1], fig, ml_k[..., 1], extent, "Kyy from the service", fmt="{:.1f}",
+         vmin=lo, vmax=hi)
+    _map(axes[2, 0], fig, direct[..., 2], extent, "Kxy direct (neglected by the surrogate)",
+         cmap="coolwarm", fmt="{:+.2f}", vmin=-2, vmax=2)
+    _map(axes[2, 1], fig, inside.astype(float), extent,
+         "inside the surrogate's validity region (1) or not (0)", cmap="Greys_r",
+         fmt="{:.0f}", vmin=0, vmax=1)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def figure_dem_maps(path: Path, packing, heat) -> Path:
+    """Fig. 12: DEM disk temperatures at 500 s and 1000 s."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 4.6))
+    for ax, t in zip(axes, (500.0, 1000.0)):
+        coll = _disks(ax, packing, heat.snapshots[t])
+        ax.set_title(f"DEM, t = {t:g} s", fontsize=9)
+        fig.colorbar(coll, ax=ax, shrink=0.8, label="T (K)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def figure_fvm_maps(path: Path, packing, runs, grid) -> Path:
+    """Fig. 18: FVM temperature maps at 500 s and 1000 s, without and with ML."""
+    import matplotlib.pyplot as plt
+
+    extent = (0, packing.spec.width, 0, packing.spec.height)
+    fig, axes = plt.subplots(2, 2, figsize=(12, 3.6))
+    for col, name in enumerate(("without_ml", "with_ml")):
+        for row, t in enumerate((500.0, 1000.0)):
+            ax = axes[row, col]
+            im = ax.imshow(runs[name]["arrays"]["fields"][t], origin="lower", extent=extent,
+                           cmap="inferno", vmin=0, vmax=100, aspect="equal")
+            ax.set_title(f"{RUN_LABELS[name]}, t = {t:g} s", fontsize=8)
+            fig.colorbar(im, ax=ax, shrink=0.8, label="T (K)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def figure_time(path: Path, heat, dem_series, runs, errors) -> Path:
+    """Figs. 16–17: mean temperature and the probes A and B against time, and the
+    differences FVM − DEM in % of 100 K."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
+    for col, key in enumerate(("mean", "A", "B")):
+        ax = axes[0, col]
+        ax.plot(heat.times, dem_series[key], color="k", lw=1.8, label="DEM (frozen network)")
+        for name, run in runs.items():
+            arr = run["arrays"]
+            series = arr["mean"] if key == "mean" else arr["probes"][key]
+            ax.plot(arr["times"], series, lw=1.3, label=RUN_LABELS[name], **RUN_STYLES[name])
+            diff = 100 * (run["arrays"]["sampled"][key] - dem_series[key]) / TEMPERATURE_SCALE
+            axes[1, col].plot(heat.times, diff, lw=1.1,
+                              label=f"{RUN_LABELS[name]}: max {errors[name][key]:.2f} %",
+                              **RUN_STYLES[name])
+        ax.set_title("mean temperature" if key == "mean" else f"probe {key}", fontsize=9)
+        ax.set_ylabel("T (K)")
+        axes[1, col].axhline(0, color="0.6", lw=0.6)
+        axes[1, col].set_ylabel("(T_FVM − T_DEM) / 100 K (%)")
+        axes[1, col].set_xlabel("t (s)")
+        axes[1, col].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def figure_profiles(path: Path, dem_fields, runs, grid, profiles) -> Path:
+    """Figs. 19–20: vertical profiles through A and B, horizontal profiles at mid-height and
+    at the height of A and B; DEM cell means (markers) against the FVM (lines)."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    colors = dict(zip(OUTPUT_TIMES, ("tab:purple", "tab:green", "tab:orange", "tab:brown")))
+    for ax, (name, (rows, cols)) in zip(axes.ravel(), profiles.items()):
+        vertical = name.startswith("vertical")
+        coord = grid.yc if vertical else grid.xc
+        for t in OUTPUT_TIMES:
+            ax.plot(coord, dem_fields[t][rows, cols], "o", ms=3, color=colors[t],
+                    label=f"DEM {t:g} s")
+            for run_name, run in runs.items():
+                ax.plot(coord, run["arrays"]["fields"][t][rows, cols], lw=1,
+                        color=colors[t], ls=RUN_STYLES[run_name]["ls"])
+        ax.set_title(f"{name} (lines: -- without ML, ··· with ML)", fontsize=9)
+        ax.set_xlabel("y (m)" if vertical else "x (m)")
+        ax.set_ylabel("T (K)")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def write_report(out: Path, result: dict, arrays: dict, packing) -> dict:
+    """``out/validation.md``, ``out/validation.json`` and ``out/figures/validation_*.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    figures = Path(out) / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    maps, heat, runs, grid = arrays["maps"], arrays["heat"], arrays["runs"], arrays["grid"]
+    files = {
+        "packing": figure_packing(figures / "validation_packing.png", packing, maps, result),
+        "conductivity": figure_conductivity(figures / "validation_conductivity.png", packing,
+                                            maps, arrays["ml_k"], arrays["inside"]),
+        "dem_maps": figure_dem_maps(figures / "validation_dem_maps.png", packing, heat),
+        "fvm_maps": figure_fvm_maps(figures / "validation_fvm_maps.png", packing, runs, grid),
+        "time": figure_time(figures / "validation_time.png", heat, arrays["dem_series"], runs,
+                            result["errors_percent"]),
+        "profiles": figure_profiles(figures / "validation_profiles.png", arrays["dem_fields"],
+                                    runs, grid, arrays["profiles"]),
+    }
+    summary_path = Path(out) / "validation.json"
+    summary_path.write_text(json.dumps(result, indent=1, default=_jsonable) + "\n")
+    md = Path(out) / "validation.md"
+    md.write_text(markdown(result, {k: Path(v).relative_to(out) for k, v in files.items()}))
+    return {"report": str(md), "summary": str(summary_path),
+            **{k: str(v) for k, v in files.items()}}
+
+
+def _jsonable(value):
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serializable: {type(value)}")
+
+
+def _table(rows: list[list[str]]) -> str:
+    head = "| " + " | ".join(rows[0]) + " |\n|" + "---|" * len(rows[0]) + "\n"
+    return head + "".join("| " + " | ".join(r) + " |\n" for r in rows[1:])
+
+
+def markdown(r: dict, figs: dict) -> str:
+    """The report text, from the summary ``r`` (every figure in it comes from ``r``)."""
+    p, sub, dem, err = r["packing"], r["subregions"], r["dem"], r["errors_percent"]
+    prov = p.get("provenance", {})
+    times = [f"{t:g}" for t in OUTPUT_TIMES]
+    temps = [["", *[f"{t} s" for t in times]]]
+    for label, block in (("DEM", dem), ("FVM without ML", r["fvm"]["without_ml"]),
+                         ("FVM with ML", r["fvm"]["with_ml"])):
+        temps.append([f"{label}: mean", *[f"{block['mean_temperature_k'][t]:.3f}"
+                                          for t in times]])
+        for probe in ("A", "B"):
+            temps.append([f"{label}: {probe}", *[f"{block['probes_k'][probe][t]:.3f}"
+                                                 for t in times]])
+    errors = [["run", "A (%)", "B (%)", "mean (%)"]] + [
+        [name.replace("_", " "), f"{e['A']:.2f}", f"{e['B']:.2f}", f"{e['mean']:.2f}"]
+        for name, e in err.items()]
+    rms = [["run", "profile", *[f"RMS at {t} s (K)" for t in times]]]
+    for name, block in r["profile_rms_k"].items():
+        for prof, values in block.items():
+            rms.append([name.replace("_", " "), prof, *[f"{values[t]:.3f}" for t in times]])
+    wall = r["wall_time_s"]
+    ex, co = dem["explicit_check"], dem["coupled_dem"]
+    fvm_steps = r["fvm"]["without_ml"]["solver"]["time_steps_s"]
+    stages = [["stage", "wall time (s)"],
+              ["reference packing (DEM compression + relaxation, made once, shipped)",
+               f"{prov.get('wall_time_s', {}).get('total', float('nan')):.1f}"],
+              ["sub-region homogenization (Eq. 12, 17)", f"{wall['subregions']:.3f}"],
+              [f"DEM heat, frozen network, {dem['scheme']} dt = {dem['time_step_s']:g} s, "
+               "5000 s", f"{wall['dem_heat']:.2f}"],
+              ["FVM without ML (whole run: set-up, factorization, 5000 steps)",
+               f"{wall['fvm_without_ml']:.2f}"],
+              ["FVM with ML (the same, K from the service over HTTP)",
+               f"{wall['fvm_with_ml']:.2f}"],
+              ["FVM time stepping alone (5000 steps)", f"{fvm_steps:.3f}"],
+              ["service start-up", f"{wall['service_start']:.2f}"],
+              [f"explicit coupled DEM, timed over {co['steps_timed']} steps of "
+               f"{co['time_step_s']:.3g} s, extrapolated to 5000 s",
+               f"{co['extrapolated_5000_s_heating_s']:.3g}"],
+              ["whole validate command (this run)", f"{wall['total']:.1f}"]]
+    sp = r["speedup"]
+    eq = prov.get("equilibrium", {})
+    steps = prov.get("steps", {})
+    return f"""# Validation: a {p['particles']}-disk DEM reference against the FVM
+
+Regenerated by `grainheat validate --out docs` (the packing itself by
+`grainheat validate --regenerate --out docs`). Method: `docs/method.md` and `docs/validation_method.md`;
+the numbers below are this run's `docs/validation.json`.
+
+## The reference packing
+
+{p['particles']} disks of the reference material (radii uniform in 3–7 mm, E = 600 MPa,
+friction tan 0.5) in a {p['width_m']:.4f} m × {p['height_m']:.4f} m box with four flat
+frictionless walls, compressed with all four walls at the same speed (fast approach
+{steps.get('approach', '?')} steps down to 25 % box porosity, then {steps.get('compression', '?')}
+steps at the slow speed), relaxed for {steps.get('relaxation', '?')} steps: equilibrium
+criterion `{eq.get('criterion', '?')}`, met: **{eq.get('converged')}** (kinetic ratio
+{eq.get('kinetic_ratio', float('nan')):.2e}, unbalanced ratio
+{eq.get('unbalanced_ratio', float('nan')):.2e}). Time step {prov.get('time_step_s', float('nan')):.3g} s
+(0.1 × critical). Largest overlap {prov.get('max_overlap_fraction', float('nan')):.3f} of the smaller
+radius. Mean nominal porosity of the 20 sub-regions **{p['porosity']:.4f}** (box porosity
+{p['box_porosity']:.4f}). Made in {prov.get('wall_time_s', {}).get('total', float('nan')):.1f} s on one core
+by `{prov.get('command', '')}`; file `{p.get('file', '')}`.
+
+![packing]({figs['packing']})
+
+Denser and more vertically oriented (f < 0) near the lateral walls, looser and nearly
+isotropic in the middle: per column (bottom row / top row)
+
+{_table([["column", *[str(c) for c in range(len(sub['porosity'][0]))]],
+         ["η bottom", *[f"{v:.3f}" for v in sub['porosity'][0]]],
+         ["η top", *[f"{v:.3f}" for v in sub['porosity'][1]]],
+         ["f bottom", *[f"{v:+.3f}" for v in sub['f'][0]]],
+         ["f top", *[f"{v:+.3f}" for v in sub['f'][1]]],
+         ["Kxx bottom", *[f"{v:.1f}" for v in sub['kxx'][0]]],
+         ["Kyy bottom", *[f"{v:.1f}" for v in sub['kyy'][0]]]])}
+
+## Conductivity per sub-region
+
+![K maps]({figs['conductivity']})
+
+{sub['outside_validity']} of the 20 sub-regions lie outside the surrogate's validity region
+(the convex hull of its training (η, f)): {sub['outside_cells']} (row, column); the service
+was asked to **{sub['outside_action']}** them (project (η, f) onto the region) and the FVM
+with ML used that answer for every cell of those sub-regions.
+
+## The heat problem
+
+T(0) = 0 K, bottom wall at 100 K, other walls insulated, 5000 s. DEM: the pipe model on the
+frozen contact network, {dem['scheme']} dt = {dem['time_step_s']:g} s; energy balance residual
+{dem['energy_balance_residual']:.1e} (relative); {dem['disks_without_contact']} disks without any
+contact are left out of the mean. Check against the explicit pipe model of the coupled DEM over
+{ex['window_s']:g} s ({ex['explicit_steps']} forward-Euler steps of {ex['explicit_dt_s']:.3g} s):
+largest difference over the disks {ex['max_abs_difference_k']:.4f} K, mean
+{ex['mean_abs_difference_k']:.4f} K. FVM: 80 × 16 cells, implicit Euler dt = 1 s,
+ρc_p = ρs cps (1 − η) per sub-region.
+
+Probes (the DEM value is the volume-weighted mean of the disks whose centres lie in the FVM
+cell that holds the point, the FVM value that cell's): A = {r['probes_m']['A']} m,
+B = {r['probes_m']['B']} m.
+
+![DEM maps]({figs['dem_maps']})
+
+![FVM maps]({figs['fvm_maps']})
+
+![time]({figs['time']})
+
+![profiles]({figs['profiles']})
+
+{_table(temps)}
+
+## Errors
+
+Max over time of |T_FVM − T_DEM| / 100 K:
+
+{_table(errors)}
+
+RMS difference along the profiles (FVM cells against the DEM cell means):
+
+{_table(rms)}
+
+## Cost
+
+{_table(stages)}
+
+Speed-up of the FVM time stepping over the frozen-network DEM:
+{sp['fvm_steps_over_frozen_dem']:.1f}×, over the explicit coupled DEM (extrapolated):
+{sp['fvm_steps_over_coupled_dem']:.3g}×; whole FVM runs: {sp['fvm_run_over_frozen_dem']:.2f}× and
+{sp['fvm_run_over_coupled_dem']:.3g}×.
+"""

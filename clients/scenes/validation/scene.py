@@ -1,0 +1,248 @@
+"""The validation scene end to end (SPEC.md §6): sub-region microstructure, DEM heat on the
+frozen network, the FVM without ML (direct K) and with ML (K from the real service), and the
+comparison.
+
+Error measures (SPEC.md §6): for the mean temperature and the probes A and B,
+``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over the DEM's steps (every ``heat_dt``); along
+the four profiles the RMS difference over the profile's cells, at each output time.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
+
+from .heat import HeatSolution, coupled_step_time, explicit_check, heated_graph, solve_heat
+from .packing import Packing
+from .sampling import CellSampler, nearest_index
+
+BASE_SCENE = Path(__file__).resolve().parent.parent / "baseline_isotropic.toml"
+ROWS, COLUMNS = 2, 10
+OUTPUT_TIMES = (500.0, 1000.0, 2000.0, 5000.0)
+TEMPERATURE_SCALE = 100.0  # K, the bottom wall's temperature: errors are in % of it
+
+
+@dataclass(frozen=True)
+class ValidationSettings:
+    """Numerical settings of the scene (defaults: SPEC.md §6)."""
+
+    nx: int = 80
+    ny: int = 16
+    fvm_dt: float = 1.0  # s, implicit Euler
+    t_end: float = 5000.0  # s
+    heat_dt: float = 2.0  # s, BDF2 on the frozen network
+    heat_scheme: str = "bdf2"
+    explicit_window: float = 100.0  # s of explicit pipe model for the check
+    coupled_steps: int = 400  # mechanical steps timed for the coupled-DEM extrapolation
+    outside: str = "clamp"  # what the service does with (η, f) outside its validity region
+    probe_a: tuple[float, float] | None = None  # m; None: (W/2, 0.4 m) scaled to the box
+    probe_b: tuple[float, float] | None = None  # m; None: (0.08 m, 0.4 m) scaled to the box
+
+
+def probe_points(width: float, height: float, settings: ValidationSettings) -> dict:
+    """A: the centre of the box in its upper part; B: near the left wall, same height
+    (SPEC.md §6). For the paper's box: A = (1.2692, 0.4) m, B = (0.08, 0.4) m."""
+    a = settings.probe_a or (0.5 * width, 0.4 / 0.5077 * height)
+    b = settings.probe_b or (0.08 / 2.5384 * width, 0.4 / 0.5077 * height)
+    return {"A": tuple(map(float, a)), "B": tuple(map(float, b))}
+
+
+def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSettings,
+              probes: dict, conductivity):
+    """The FVM scene of the validation box with the sub-regions' (η, f) and ``conductivity``
+    (a :class:`ConductivitySpec`): the baseline scene's boundary and initial conditions."""
+    from grainheat.clients.fvm.scene import (DomainSpec, GridSpec, MaterialSpec,
+                                             MicrostructureSpec, ProbeSpec, ProfileSpec,
+                                             TimeSpec, load_scene)
+
+    m = packing.spec.material
+    base, _ = load_scene(BASE_SCENE)
+    w, h = packing.spec.width, packing.spec.height
+    return base.model_copy(update={
+        "domain": DomainSpec(lx=w, ly=h),
+        "grid": GridSpec(nx=settings.nx, ny=settings.ny),
+        "material": MaterialSpec(density=m.density, heat_capacity=m.heat_capacity,
+                                 conductivity=m.conductivity),
+        "microstructure": MicrostructureSpec(kind="subregions",
+                                             porosity=maps.porosity.tolist(),
+                                             fabric=maps.scalar_fabric.tolist()),
+        "conductivity": conductivity,
+        "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme="euler"),
+        "output": {"times": list(OUTPUT_TIMES)},
+        "probes": [ProbeSpec(name=k, x=v[0], y=v[1]) for k, v in probes.items()],
+        "profiles": [ProfileSpec(name="vertical_A", x=probes["A"][0]),
+                     ProfileSpec(name="vertical_B", x=probes["B"][0]),
+                     ProfileSpec(name="horizontal_mid", y=0.5 * h),
+                     ProfileSpec(name="horizontal_AB", y=probes["A"][1])],
+    })
+
+
+def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
+                   progress=None) -> dict:
+    """Stages 2–5 of the validation scene on ``packing``; returns the JSON-able summary
+    plus ``"arrays"`` (numpy series and fields for the report; not JSON)."""
+    from grainheat.clients.api.client import ConductivityClient
+    from grainheat.clients.fvm.grid import Grid
+    from grainheat.clients.fvm.scene import ConductivitySpec, run_scene
+    from grainheat.services.inference.launch import start_service, stop_service
+
+    settings = settings or ValidationSettings()
+    t_start = time.perf_counter()
+    spec, material = packing.spec, packing.spec.material
+    k = material.conductivity
+    w, h = spec.width, spec.height
+    walls = {}
+
+    # 3. the local microstructure
+    t0 = time.perf_counter()
+    maps = homogenize_subregions(packing.position, packing.radius, packing.pairs,
+                                 (0.0, w, 0.0, h), ROWS, COLUMNS)
+    walls["subregions"] = time.perf_counter() - t0
+
+    # 2. the DEM heat solution, sampled on the FVM grid
+    grid = Grid.uniform(w, h, settings.nx, settings.ny)
+    probes = probe_points(w, h, settings)
+    probe_cells = np.array([grid.nearest_cell(*p) for p in probes.values()])
+    graph = heated_graph(packing, material, TEMPERATURE_SCALE)
+    area = np.pi * packing.radius**2
+    t0 = time.perf_counter()
+    sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
+    heat = solve_heat(graph, area, sampler.cell, probe_cells, settings.t_end,
+                      settings.heat_dt, settings.heat_scheme, OUTPUT_TIMES, progress)
+    walls["dem_heat"] = heat.wall_time
+    sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
+    t0 = time.perf_counter()
+    explicit = explicit_check(packing, material, graph, settings.explicit_window,
+                              settings.heat_dt, settings.heat_scheme)
+    coupled = coupled_step_time(packing, material, settings.coupled_steps)
+    walls["checks"] = time.perf_counter() - t0
+
+    # 4. the FVM without ML (direct K) and with ML (the service)
+    direct = ConductivitySpec(provider="field", kxx=(k * maps.conductivity[..., 0]).tolist(),
+                              kyy=(k * maps.conductivity[..., 1]).tolist(),
+                              kxy=(k * maps.conductivity[..., 2]).tolist())
+    runs = {"without_ml": run_scene(fvm_scene(packing, maps, settings, probes, direct),
+                                    BASE_SCENE.parent, keep_arrays=True)}
+    walls["fvm_without_ml"] = runs["without_ml"]["wall_time_s"]
+    t0 = time.perf_counter()
+    proc, url = start_service(model)
+    walls["service_start"] = time.perf_counter() - t0
+    try:
+        with ConductivityClient(url) as client:
+            answer = client.conductivity(maps.porosity.ravel(), maps.scalar_fabric.ravel(), k,
+                                         settings.outside)
+            card = client.model()
+        ml = ConductivitySpec(provider="http", url=url, outside=settings.outside)
+        runs["with_ml"] = run_scene(fvm_scene(packing, maps, settings, probes, ml),
+                                    BASE_SCENE.parent, keep_arrays=True)
+        walls["fvm_with_ml"] = runs["with_ml"]["wall_time_s"]
+    finally:
+        stop_service(proc)
+    ml_k = np.asarray(answer.conductivity).reshape(ROWS, COLUMNS, 3)
+    inside = np.asarray(answer.inside).reshape(ROWS, COLUMNS)
+
+    # 5. the comparison
+    dem_times = heat.times
+    dem_series = {"mean": heat.mean, **{name: heat.cells[:, c]
+                                        for c, name in enumerate(probes)}}
+    dem_fields = {t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
+    profiles = profile_cells(grid, probes, h)
+    result_runs, errors, profile_rms = {}, {}, {}
+    for name, run in runs.items():
+        arrays = run["arrays"]
+        at = np.rint(dem_times / settings.fvm_dt).astype(int)
+        fvm_series = {"mean": arrays["mean"][at],
+                      **{p: arrays["probes"][p][at] for p in probes}}
+        errors[name] = {key: float(100.0 * np.max(np.abs(fvm_series[key] - dem_series[key]))
+                                   / TEMPERATURE_SCALE) for key in ("A", "B", "mean")}
+        fields = {t: arrays["snapshots"][t].reshape(grid.ny, grid.nx) for t in OUTPUT_TIMES}
+        profile_rms[name] = {
+            p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
+                for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()}
+        result_runs[name] = {**_temperatures(run["mean_temperature_k"], run["probes_k"]),
+                             "wall_time_s": run["wall_time_s"],
+                             "coupling": run["coupling"], "solver": run["solver"]}
+        run["arrays"]["fields"] = fields
+        run["arrays"]["sampled"] = fvm_series
+    dem_at = {t: int(round(t / settings.heat_dt)) for t in OUTPUT_TIMES}
+    dem_summary = {
+        "mean_temperature_k": {f"{t:g}": float(heat.mean[s]) for t, s in dem_at.items()},
+        "probes_k": {p: {f"{t:g}": float(dem_series[p][s]) for t, s in dem_at.items()}
+                     for p in probes},
+        "wall_time_s": heat.wall_time, "time_step_s": settings.heat_dt,
+        "scheme": settings.heat_scheme, "energy_balance_residual": heat.energy_residual,
+        "heat_in_j_per_m": heat.heat_in_j,
+        "disks_without_contact": int(np.count_nonzero(~heat.active)),
+        "explicit_check": explicit, "coupled_dem": coupled,
+    }
+    walls["total"] = time.perf_counter() - t_start
+    fvm_time = runs["without_ml"]["solver"]["time_steps_s"]
+    summary = {
+        "packing": {"particles": packing.n, "width_m": w, "height_m": h,
+                    "porosity": float(maps.porosity.mean()),
+                    "box_porosity": packing.box_porosity(),
+                    "converged": packing.provenance.get("equilibrium", {}).get("converged"),
+                    "key": spec.key()},
+        "subregions": {
+            "porosity": maps.porosity.round(5).tolist(),
+            "f": maps.scalar_fabric.round(5).tolist(),
+            "kxx": (k * maps.conductivity[..., 0]).round(4).tolist(),
+            "kyy": (k * maps.conductivity[..., 1]).round(4).tolist(),
+            "kxy": (k * maps.conductivity[..., 2]).round(4).tolist(),
+            "contacts": maps.contacts.tolist(),
+            "with_ml": {"kxx": ml_k[..., 0].round(4).tolist(),
+                        "kyy": ml_k[..., 1].round(4).tolist()},
+            "outside_validity": int(np.count_nonzero(~inside)),
+            "outside_cells": [[int(r), int(c)] for r, c in np.argwhere(~inside)],
+            "outside_action": settings.outside,
+        },
+        "probes_m": {name: list(p) for name, p in probes.items()},
+        "probe_cells": {name: int(c) for name, c in zip(probes, probe_cells)},
+        "dem": dem_summary,
+        "fvm": result_runs,
+        "errors_percent": errors,
+        "profile_rms_k": profile_rms,
+        "model": {"sha256": card.get("sha256"), "path": str(model)},
+        "speedup": {"fvm_steps_over_frozen_dem": heat.wall_time / max(fvm_time, 1e-12),
+                    "fvm_steps_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
+                    / max(fvm_time, 1e-12),
+                    "fvm_run_over_frozen_dem": heat.wall_time
+                    / runs["without_ml"]["wall_time_s"],
+                    "fvm_run_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
+                    / runs["without_ml"]["wall_time_s"]},
+        "wall_time_s": walls,
+    }
+    summary["arrays"] = {"heat": heat, "dem_fields": dem_fields, "maps": maps,
+                         "ml_k": ml_k, "inside": inside, "grid": grid, "runs": runs,
+                         "dem_series": dem_series, "profiles": profiles}
+    return summary
+
+
+def profile_cells(grid, probes: dict, height: float) -> dict:
+    """(rows, columns) index arrays of the four profiles: columns through A and B, rows at
+    mid-height and at the height of A and B (nearest cell centres, ties to the lower index)."""
+    ia = nearest_index(grid.xc, probes["A"][0])
+    ib = nearest_index(grid.xc, probes["B"][0])
+    jm = nearest_index(grid.yc, 0.5 * height)
+    ja = nearest_index(grid.yc, probes["A"][1])
+    all_rows, all_cols = np.arange(grid.ny), np.arange(grid.nx)
+    return {"vertical_A": (all_rows, np.full(grid.ny, ia)),
+            "vertical_B": (all_rows, np.full(grid.ny, ib)),
+            "horizontal_mid": (np.full(grid.nx, jm), all_cols),
+            "horizontal_AB": (np.full(grid.nx, ja), all_cols)}
+
+
+def _rms(diff: np.ndarray) -> float:
+    diff = diff[np.isfinite(diff)]
+    return float(np.sqrt(np.mean(diff**2))) if diff.size else float("nan")
+
+
+def _temperatures(mean: dict, probes: dict) -> dict:
+    return {"mean_temperature_k": mean, "probes_k": probes}
+
+
+__all__ = ["ValidationSettings", "run_validation", "HeatSolution", "probe_points"]
