@@ -9,7 +9,8 @@ validation box). In each rectangle S, with the same Eq. 12 and Eq. 17 as an RVE
   contact's lens, counted in the rectangle of its contact point);
 - **contacts**: every disk–disk contact belongs to the one rectangle that holds its contact
   point (the centre of its chord, on the line of centres), so each contact counts once and the
-  rectangles' sums add up to the whole box's; disk–wall contacts are left out (a wall is not
+  rectangles' sums add up to the whole box's; rectangles are half-open, [x_lo, x_hi) ×
+  [y_lo, y_hi), and contacts whose point lies outside the box are not counted; disk–wall contacts are left out (a wall is not
   a particle: its resistance is a boundary condition of the continuum problem, not part of
   the material's conductivity); unlike an RVE there is no internal/peripheral rule, since
   the rectangles' edges are not walls;
@@ -88,6 +89,11 @@ def homogenize_subregions(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray,
     normals = delta / lengths[:, None]
     widths = overlap_chords(radius[i], radius[j], lengths)
     point = contact_points(x, radius, pairs)
+    inside = ((point[:, 0] >= x0) & (point[:, 0] < x1) & (point[:, 1] >= y0)
+              & (point[:, 1] < y1))
+    pairs, lengths, normals, widths, point = (a[inside] for a in
+                                              (pairs, lengths, normals, widths, point))
+    i, j = pairs[:, 0], pairs[:, 1]
     col = np.clip(np.searchsorted(x_edges, point[:, 0], side="right") - 1, 0, columns - 1)
     row = np.clip(np.searchsorted(y_edges, point[:, 1], side="right") - 1, 0, rows - 1)
     cell = row * columns + col

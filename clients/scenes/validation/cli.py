@@ -31,8 +31,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wall-speed", type=float, default=None,
                    help="with --regenerate: wall speed after the fast approach, m/s "
                         "(default 0.02)")
-    p.add_argument("--heat-dt", type=float, default=2.0,
-                   help="DEM heat step on the frozen network, s (BDF2; default 2)")
     p.add_argument("--out", type=Path, default=None,
                    help="write the report there: validation.md and figures/validation_*.png "
                         "(the shipped report: --out docs)")
@@ -99,8 +97,6 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     path = args.packing or default_packing_path()
     if not args.regenerate and (args.particles, args.seed, args.wall_speed) != (None,) * 3:
         raise ValueError("--particles, --seed and --wall-speed need --regenerate")
-    if not (args.heat_dt > 0 and args.heat_dt <= 50):
-        raise ValueError(f"--heat-dt: allowed (0, 50] s (got {args.heat_dt})")
     model = choose_model(args.model, args.db)
     if not Path(model).is_file():
         raise ValueError(f"no model file at {model}")
@@ -121,7 +117,8 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     bar = StepBar("dem heat")
     try:
         result = run_validation(packing, Path(model),
-                                ValidationSettings(heat_dt=args.heat_dt), progress=bar.heat)
+                                ValidationSettings(resolution_check=args.out is not None),
+                                progress=bar.heat)
     finally:
         bar.close()
     arrays = result.pop("arrays")

@@ -7,8 +7,9 @@ depend only on the geometry, so they are constants, and the explicit coupled DEM
 source — which re-evaluates the same constant G at every mechanical step of ~2·10⁻⁵ s — solves
 the same linear system ``C dT/dt = −L T + b`` as the frozen network, only with forward Euler
 at a step 10⁵ times smaller than the heat physics needs. Implicit BDF2 on the frozen graph is
-L-stable at any step, and its error at the step used here is stated (and measured against a
-step eight times finer in the report); :func:`explicit_check` runs the explicit pipe model of
+L-stable at any step; the steps used (:data:`DEFAULT_STEPS`) are fine at the singular start
+and 2 s once the field is smooth, and their error is measured against steps four times finer
+(``benchmarks/validation_heat_steps.py``); :func:`explicit_check` runs the explicit pipe model of
 the coupled DEM over a window and compares.
 
 Set-up (SPEC.md §6): T(0) = 0 K everywhere, the bottom wall held at 100 K, the other walls
@@ -42,7 +43,7 @@ class HeatSolution:
         snapshots: {time (s): disk temperatures K [n]}. active: bool [n], disks with a
         contact. energy_residual: relative residual of the discrete energy balance.
         heat_in_j: heat let in by the bottom wall over the run, J (per metre).
-        dt: s. scheme. wall_time: s.
+        steps: the (until, dt) stages, s. scheme. wall_time: s.
     """
 
     times: np.ndarray
@@ -52,7 +53,7 @@ class HeatSolution:
     active: np.ndarray
     energy_residual: float
     heat_in_j: float
-    dt: float
+    steps: tuple
     scheme: str
     wall_time: float
 
@@ -79,14 +80,21 @@ def active_disks(graph: ConductanceGraph) -> np.ndarray:
     return active
 
 
+DEFAULT_STEPS = ((4.0, 1.0 / 32.0), (40.0, 0.25), (400.0, 1.0), (5000.0, 2.0))
+"""(until t (s), dt (s)) stages of the DEM heat run: fine steps while the front is within
+the first disk layers (the sudden 100 K at the bottom makes the start singular), 2 s once the
+field is smooth. BDF2 restarts with one implicit Euler step at each stage."""
+
+
 def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.ndarray,
-               cells: np.ndarray, t_end: float = 5000.0, dt: float = 2.0,
-               scheme: str = "bdf2", snapshot_times=(500.0, 1000.0, 2000.0, 5000.0),
+               cells: np.ndarray, steps=DEFAULT_STEPS, scheme: str = "bdf2",
+               snapshot_times=(500.0, 1000.0, 2000.0, 5000.0),
                progress=None) -> HeatSolution:
-    """Integrate the frozen network from 0 K to ``t_end`` (s) at step ``dt`` (s).
+    """Integrate the frozen network from 0 K through the ``steps`` stages ((until, dt), s).
 
     weight: disk areas (m², [n]) for the mean and the cell means; cell_of_disk: the FVM cell
-    of each disk centre, [n]; cells: the cells to record at every step (the probes).
+    of each disk centre, [n]; cells: the cells to record at every step (the probes). Snapshot
+    times must fall on steps.
     """
     t0 = time.perf_counter()
     net = FrozenNetwork(graph)
@@ -94,45 +102,73 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
     w = np.where(active, weight, 0.0)
     w_total = w.sum()
     masks = [np.nonzero((cell_of_disk == c) & active)[0] for c in cells]
-    n_steps = int(round(t_end / dt))
-    mean = np.zeros(n_steps + 1)
-    cell_series = np.zeros((n_steps + 1, len(cells)))
-    energy = np.zeros(n_steps + 1)
-    heat_flow = np.zeros(n_steps + 1)
     capacity = graph.heat_capacity
+    total_steps = sum(int(round((until - before) / dt)) for (until, dt), before in
+                      zip(steps, [0.0, *[u for u, _ in steps[:-1]]]))
+    times, mean, cell_rows, snapshots = [0.0], [], [], {}
+    stored, heat_in, done = 0.0, 0.0, 0
 
-    def observe(step: int, temperature: np.ndarray) -> None:
-        mean[step] = w @ temperature / w_total
-        for k, m in enumerate(masks):
-            cell_series[step, k] = w[m] @ temperature[m] / w[m].sum()
-        energy[step] = capacity @ temperature
-        heat_flow[step] = net.wall_heat_flow(temperature)
+    def record(temperature: np.ndarray) -> None:
+        mean.append(w @ temperature / w_total)
+        cell_rows.append([w[m] @ temperature[m] / w[m].sum() for m in masks])
 
-    temperature0 = np.zeros(graph.n)
-    observe(0, temperature0)
-    out_times, states = net.integrate(temperature0, t_end, dt, scheme,
-                                      output_times=np.asarray(snapshot_times, float),
-                                      progress=progress, observe=observe)
-    heat_in = dt * float(np.sum(heat_flow[1:]))
-    if scheme == "euler" or n_steps < 2:
-        stored = energy[-1] - energy[0]
-    else:  # BDF2 after one Euler step: (E¹ − E⁰) + 1.5 (Eᴺ − E¹) − 0.5 (Eᴺ⁻¹ − E⁰)
-        stored = ((energy[1] - energy[0]) + 1.5 * (energy[-1] - energy[1])
-                  - 0.5 * (energy[-2] - energy[0]))
-    residual = abs(stored - heat_in) / max(abs(energy[-1] - energy[0]), 1e-300)
-    return HeatSolution(times=np.arange(n_steps + 1) * dt, mean=mean, cells=cell_series,
-                        snapshots={float(t): s for t, s in zip(out_times, states)},
-                        active=active, energy_residual=float(residual), heat_in_j=heat_in,
-                        dt=dt, scheme=scheme, wall_time=time.perf_counter() - t0)
+    temperature = np.zeros(graph.n)
+    record(temperature)
+    t_now = 0.0
+    for until, dt in steps:
+        n_steps = int(round((until - t_now) / dt))
+        if n_steps < 1 or abs(t_now + n_steps * dt - until) > 1e-9 * max(until, 1.0):
+            raise ValueError(f"heat stage (until {until} s, dt {dt} s) does not fit whole "
+                             f"steps after t = {t_now} s")
+        energy = np.zeros(n_steps + 1)
+        flow = np.zeros(n_steps + 1)
+        energy[0] = capacity @ temperature
+
+        def observe(step: int, state: np.ndarray, base=t_now, dt=dt, energy=energy,
+                    flow=flow) -> None:
+            record(state)
+            times.append(base + step * dt)
+            energy[step] = capacity @ state
+            flow[step] = net.wall_heat_flow(state)
+            if progress is not None:
+                progress(done + step, total_steps)
+
+        wanted = [t - t_now for t in snapshot_times if t_now < t <= until + 1e-9]
+        out, states = net.integrate(temperature, until - t_now, dt, scheme,
+                                    output_times=np.array([*wanted, until - t_now]),
+                                    observe=observe)
+        for t_rel, state in zip(out, states):
+            if any(abs(t_rel - x) < 1e-9 for x in wanted):
+                snapshots[round(t_now + t_rel, 9)] = state.copy()
+        temperature = states[-1].copy()
+        heat_in += dt * float(np.sum(flow[1:]))
+        if scheme == "euler" or n_steps < 2:
+            stored += energy[-1] - energy[0]
+        else:  # BDF2 after one Euler step: (E¹ − E⁰) + 1.5 (Eᴺ − E¹) − 0.5 (Eᴺ⁻¹ − E⁰)
+            stored += ((energy[1] - energy[0]) + 1.5 * (energy[-1] - energy[1])
+                       - 0.5 * (energy[-2] - energy[0]))
+        done += n_steps
+        t_now = until
+    total = capacity @ temperature
+    residual = abs(stored - heat_in) / max(abs(total), 1e-300)
+    missing = [t for t in snapshot_times if float(t) not in snapshots]
+    if missing:
+        raise ValueError(f"snapshot times {missing} s do not fall on heat steps")
+    return HeatSolution(times=np.array(times), mean=np.array(mean), cells=np.array(cell_rows),
+                        snapshots={float(t): s for t, s in snapshots.items()}, active=active,
+                        energy_residual=float(residual), heat_in_j=heat_in,
+                        steps=tuple(steps), scheme=scheme,
+                        wall_time=time.perf_counter() - t0)
 
 
 def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph,
-                   window: float = 100.0, dt: float = 2.0, scheme: str = "bdf2") -> dict:
-    """The explicit pipe model of the coupled DEM (forward Euler at its stable step, the same
-    kernel the DEM step calls) against the frozen network over ``window`` s.
+                   frozen: np.ndarray, window: float) -> dict:
+    """The explicit pipe model of the coupled DEM (forward Euler at half its stable step, the
+    kernel the DEM step calls) over ``window`` s, against the frozen-network temperatures
+    ``frozen`` (K, [n]) at the same time.
 
-    Returns the largest and mean |ΔT| over the disks at the end of the window (K), both runs'
-    wall times and the steps.
+    Returns the largest and mean |ΔT| over the disks at the end of the window (K), the wall
+    time and the steps.
     """
     x, r = packing.position, packing.radius
     n = packing.n
@@ -154,17 +190,12 @@ def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph
     integrate_explicit_heat(steps, dt_explicit, x, r, mass, material.heat_capacity, start, nbr,
                             temperature, material.conductivity, packing.walls,
                             graph.wall_temperature, fixed, np.zeros(n))
-    t_explicit = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    _, frozen = FrozenNetwork(graph).integrate(np.zeros(n), window, dt, scheme,
-                                               output_times=np.array([window]))
-    t_frozen = time.perf_counter() - t0
-    diff = np.abs(frozen[-1] - temperature)
+    diff = np.abs(frozen - temperature)
     return {"window_s": window, "explicit_steps": steps, "explicit_dt_s": dt_explicit,
-            "frozen_dt_s": dt, "max_abs_difference_k": float(diff.max()),
+            "max_abs_difference_k": float(diff.max()),
             "mean_abs_difference_k": float(diff.mean()),
             "mean_temperature_k": float(np.mean(temperature)),
-            "wall_time_s": {"explicit": t_explicit, "frozen": t_frozen}}
+            "wall_time_s": time.perf_counter() - t0}
 
 
 def coupled_step_time(packing: Packing, material: Material, steps: int = 400) -> dict:

@@ -3,22 +3,26 @@ frozen network, the FVM without ML (direct K) and with ML (K from the real servi
 comparison.
 
 Error measures (SPEC.md §6): for the mean temperature and the probes A and B,
-``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over the DEM's steps (every ``heat_dt``); along
-the four profiles the RMS difference over the profile's cells, at each output time.
+``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over every time both runs have (the DEM's steps
+that are FVM steps: every second up to 400 s, every 2 s after); also over t ≥
+``resolved_after`` only, the time by which heat has diffused across one FVM cell (before it the
+FVM cannot resolve the sudden 100 K at the bottom, whatever its K). Along the four profiles:
+the RMS difference over the profile's cells, at each output time.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
 
-from .heat import HeatSolution, coupled_step_time, explicit_check, heated_graph, solve_heat
+from .heat import (DEFAULT_STEPS, HeatSolution, coupled_step_time, explicit_check, heated_graph,
+                   solve_heat)
 from .packing import Packing
-from .sampling import CellSampler, nearest_index
+from .sampling import CellSampler, cell_of_disks, nearest_index
 
 BASE_SCENE = Path(__file__).resolve().parent.parent / "baseline_isotropic.toml"
 ROWS, COLUMNS = 2, 10
@@ -30,15 +34,16 @@ TEMPERATURE_SCALE = 100.0  # K, the bottom wall's temperature: errors are in % o
 class ValidationSettings:
     """Numerical settings of the scene (defaults: SPEC.md §6)."""
 
-    nx: int = 80
-    ny: int = 16
+    nx: int | None = None  # None: 80 × 16 on the paper's box, cells of the same size on others
+    ny: int | None = None
     fvm_dt: float = 1.0  # s, implicit Euler
     t_end: float = 5000.0  # s
-    heat_dt: float = 2.0  # s, BDF2 on the frozen network
+    heat_steps: tuple = DEFAULT_STEPS  # ((until s, dt s), ...), BDF2 on the frozen network
     heat_scheme: str = "bdf2"
-    explicit_window: float = 100.0  # s of explicit pipe model for the check
+    explicit_window: float = 100.0  # s of explicit pipe model for the check (on a step)
     coupled_steps: int = 400  # mechanical steps timed for the coupled-DEM extrapolation
     outside: str = "clamp"  # what the service does with (η, f) outside its validity region
+    resolution_check: bool = False  # also run the direct-K FVM on a 2× finer grid, dt / 4
     probe_a: tuple[float, float] | None = None  # m; None: (W/2, 0.4 m) scaled to the box
     probe_b: tuple[float, float] | None = None  # m; None: (0.08 m, 0.4 m) scaled to the box
 
@@ -95,6 +100,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     spec, material = packing.spec, packing.spec.material
     k = material.conductivity
     w, h = spec.width, spec.height
+    if settings.nx is None or settings.ny is None:
+        per = max(1, round(8 * w / 2.5384))  # cells per sub-region side, 8 on the paper's box
+        settings = replace(settings, nx=COLUMNS * per, ny=ROWS * per)
     walls = {}
 
     # 3. the local microstructure
@@ -107,17 +115,26 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     grid = Grid.uniform(w, h, settings.nx, settings.ny)
     probes = probe_points(w, h, settings)
     probe_cells = np.array([grid.nearest_cell(*p) for p in probes.values()])
+    holds = np.bincount(cell_of_disks(packing.position, grid.x_faces, grid.y_faces),
+                        minlength=grid.n)
+    if np.any(holds[probe_cells] == 0):
+        raise ValueError(f"a probe cell of the {settings.nx} × {settings.ny} grid holds no disk "
+                         "centre: the cells are smaller than the disks; use a coarser grid")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
     t0 = time.perf_counter()
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
-    heat = solve_heat(graph, area, sampler.cell, probe_cells, settings.t_end,
-                      settings.heat_dt, settings.heat_scheme, OUTPUT_TIMES, progress)
+    if abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
+        raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
+                         f"{settings.t_end} s")
+    heat = solve_heat(graph, area, sampler.cell, probe_cells, settings.heat_steps,
+                      settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES), progress)
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
     t0 = time.perf_counter()
-    explicit = explicit_check(packing, material, graph, settings.explicit_window,
-                              settings.heat_dt, settings.heat_scheme)
+    explicit = explicit_check(packing, material, graph,
+                              heat.snapshots[float(settings.explicit_window)],
+                              settings.explicit_window)
     coupled = coupled_step_time(packing, material, settings.coupled_steps)
     walls["checks"] = time.perf_counter() - t0
 
@@ -146,34 +163,59 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     inside = np.asarray(answer.inside).reshape(ROWS, COLUMNS)
 
     # 5. the comparison
-    dem_times = heat.times
-    dem_series = {"mean": heat.mean, **{name: heat.cells[:, c]
-                                        for c, name in enumerate(probes)}}
+    step_of = heat.times / settings.fvm_dt
+    common = np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM times that are FVM steps
+    dem_times = heat.times[common]
+    alpha = np.mean(k * maps.conductivity[..., 1]) / (
+        material.density * material.heat_capacity * (1 - maps.porosity.mean()))
+    resolved_after = float((h / settings.ny) ** 2 / alpha)
+    late = dem_times >= resolved_after
+    dem_series = {"mean": heat.mean[common], **{name: heat.cells[common, c]
+                                                for c, name in enumerate(probes)}}
     dem_fields = {t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
     profiles = profile_cells(grid, probes, h)
-    result_runs, errors, profile_rms = {}, {}, {}
+    result_runs, errors, errors_late, profile_rms = {}, {}, {}, {}
     for name, run in runs.items():
         arrays = run["arrays"]
         at = np.rint(dem_times / settings.fvm_dt).astype(int)
         fvm_series = {"mean": arrays["mean"][at],
                       **{p: arrays["probes"][p][at] for p in probes}}
-        errors[name] = {key: float(100.0 * np.max(np.abs(fvm_series[key] - dem_series[key]))
-                                   / TEMPERATURE_SCALE) for key in ("A", "B", "mean")}
+        diffs = {key: 100.0 * np.abs(fvm_series[key] - dem_series[key]) / TEMPERATURE_SCALE
+                 for key in ("A", "B", "mean")}
+        errors[name] = {key: float(d.max()) for key, d in diffs.items()}
+        errors[name]["at_time_s"] = {key: float(dem_times[np.argmax(d)])
+                                     for key, d in diffs.items()}
+        errors_late[name] = {key: float(d[late].max()) for key, d in diffs.items()}
         fields = {t: arrays["snapshots"][t].reshape(grid.ny, grid.nx) for t in OUTPUT_TIMES}
         profile_rms[name] = {
             p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
                 for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()}
         result_runs[name] = {**_temperatures(run["mean_temperature_k"], run["probes_k"]),
-                             "wall_time_s": run["wall_time_s"],
+                             "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "coupling": run["coupling"], "solver": run["solver"]}
         run["arrays"]["fields"] = fields
         run["arrays"]["sampled"] = fvm_series
-    dem_at = {t: int(round(t / settings.heat_dt)) for t in OUTPUT_TIMES}
+    dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
+    resolution = None
+    if settings.resolution_check:
+        fine = replace(settings, nx=2 * settings.nx, ny=2 * settings.ny,
+                       fvm_dt=settings.fvm_dt / 4)
+        t0 = time.perf_counter()
+        arrays = run_scene(fvm_scene(packing, maps, fine, probes, direct), BASE_SCENE.parent,
+                           keep_arrays=True)["arrays"]
+        d = 100.0 * np.abs(arrays["mean"][np.rint(dem_times / fine.fvm_dt).astype(int)]
+                           - dem_series["mean"]) / TEMPERATURE_SCALE
+        resolution = {"grid": f"{fine.nx} × {fine.ny}", "dt_s": fine.fvm_dt,
+                      "mean_all": float(d.max()), "mean_resolved": float(d[late].max()),
+                      "after_s": resolved_after, "base_mean_all": errors["without_ml"]["mean"],
+                      "wall_time_s": time.perf_counter() - t0}
+    kd = 100.0 * (ml_k[..., :2] / (k * maps.conductivity[..., :2]) - 1.0)
     dem_summary = {
         "mean_temperature_k": {f"{t:g}": float(heat.mean[s]) for t, s in dem_at.items()},
-        "probes_k": {p: {f"{t:g}": float(dem_series[p][s]) for t, s in dem_at.items()}
-                     for p in probes},
-        "wall_time_s": heat.wall_time, "time_step_s": settings.heat_dt,
+        "probes_k": {p: {f"{t:g}": float(heat.cells[s, c]) for t, s in dem_at.items()}
+                     for c, p in enumerate(probes)},
+        "wall_time_s": heat.wall_time,
+        "steps": [{"until_s": u, "dt_s": d} for u, d in settings.heat_steps],
         "scheme": settings.heat_scheme, "energy_balance_residual": heat.energy_residual,
         "heat_in_j_per_m": heat.heat_in_j,
         "disks_without_contact": int(np.count_nonzero(~heat.active)),
@@ -199,13 +241,19 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
             "outside_validity": int(np.count_nonzero(~inside)),
             "outside_cells": [[int(r), int(c)] for r, c in np.argwhere(~inside)],
             "outside_action": settings.outside,
+            "ml_minus_direct_percent": {"kxx": float(kd[..., 0].mean()),
+                                        "kyy": float(kd[..., 1].mean()),
+                                        "largest": float(kd.flat[np.argmax(np.abs(kd))])},
         },
+        "grid": {"nx": settings.nx, "ny": settings.ny, "dt_s": settings.fvm_dt},
         "probes_m": {name: list(p) for name, p in probes.items()},
         "probe_cells": {name: int(c) for name, c in zip(probes, probe_cells)},
         "dem": dem_summary,
         "fvm": result_runs,
         "errors_percent": errors,
+        "errors_percent_resolved": {"after_s": resolved_after, **errors_late},
         "profile_rms_k": profile_rms,
+        **({"resolution_check": resolution} if resolution else {}),
         "model": {"sha256": card.get("sha256"), "path": str(model)},
         "speedup": {"fvm_steps_over_frozen_dem": heat.wall_time / max(fvm_time, 1e-12),
                     "fvm_steps_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
@@ -218,7 +266,8 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     }
     summary["arrays"] = {"heat": heat, "dem_fields": dem_fields, "maps": maps,
                          "ml_k": ml_k, "inside": inside, "grid": grid, "runs": runs,
-                         "dem_series": dem_series, "profiles": profiles}
+                         "dem_series": dem_series, "dem_times": dem_times,
+                         "profiles": profiles}
     return summary
 
 

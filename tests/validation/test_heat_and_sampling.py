@@ -1,0 +1,110 @@
+"""The DEM heat solution of the validation scene (frozen network: energy balance, agreement
+with the explicit pipe model, staged steps) and the disks-to-grid sampling rule."""
+import numpy as np
+import pytest
+
+from grainheat.clients.fvm.grid import Grid
+from grainheat.clients.scenes.validation.heat import (active_disks, explicit_check,
+                                                      heated_graph, solve_heat)
+from grainheat.clients.scenes.validation.packing import make_packing
+from grainheat.clients.scenes.validation.sampling import CellSampler, nearest_index
+from grainheat.clients.scenes.validation.scene import ValidationSettings, profile_cells
+
+from .test_packing import small_spec
+
+
+@pytest.fixture(scope="module")
+def packing():
+    return make_packing(small_spec(300))
+
+
+@pytest.fixture(scope="module")
+def graph(packing):
+    return heated_graph(packing, packing.spec.material, 100.0)
+
+
+def _solve(packing, graph, steps, scheme="bdf2", snapshots=(20.0, 40.0)):
+    grid = Grid.uniform(packing.spec.width, packing.spec.height, 8, 4)
+    area = np.pi * packing.radius**2
+    sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
+    return solve_heat(graph, area, sampler.cell, np.array([5, 30]), steps, scheme, snapshots)
+
+
+@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
+def test_energy_balance_holds_to_round_off(packing, graph, scheme, tol):
+    """Σ C ΔT equals the heat let in by the bottom wall, stage by stage (module docstring of
+    heat.py); a relative residual at round-off (many steps of sums of ~300 terms)."""
+    heat = _solve(packing, graph, ((1.0, 0.05), (10.0, 0.5), (40.0, 2.0)), scheme)
+    assert heat.energy_residual < 1e3 * tol["roundoff"]
+    stored = graph.heat_capacity @ heat.snapshots[40.0]
+    assert heat.heat_in_j == pytest.approx(stored, rel=0.05 if scheme == "bdf2" else 1e-9)
+    assert heat.times[-1] == 40.0 and np.all(np.diff(heat.times) > 0)
+
+
+def test_staged_steps_converge_at_second_order(packing, graph):
+    """BDF2 on staged steps (one implicit Euler step at each stage start, a local O(dt²)
+    error, so second order overall): against steps 16 × finer, halving every step divides the
+    error at 40 s by 4 (observed order in [1.8, 2.2])."""
+    steps = ((1.0, 1 / 16), (10.0, 0.25), (40.0, 1.0))
+
+    def scaled(factor):
+        return tuple((until, dt * factor) for until, dt in steps)
+
+    reference = _solve(packing, graph, scaled(1 / 16)).snapshots[40.0]
+    e1, e2 = (np.abs(_solve(packing, graph, scaled(f)).snapshots[40.0] - reference).max()
+              for f in (1.0, 0.5))
+    assert 1.8 < np.log2(e1 / e2) < 2.2
+
+
+def test_frozen_network_agrees_with_the_explicit_pipe_model(packing, graph):
+    """The explicit kernel of the coupled DEM (forward Euler at half its stable step) against
+    the frozen network with fine steps over 20 s: forward Euler is first order, its error
+    ~ dt/2 · max|d²T/dt²|·t stays below 0.05 K here, out of a 100 K step."""
+    heat = _solve(packing, graph, ((20.0, 0.01),), snapshots=(20.0,))
+    check = explicit_check(packing, packing.spec.material, graph, heat.snapshots[20.0], 20.0)
+    assert check["max_abs_difference_k"] < 0.05
+    assert check["mean_temperature_k"] > 10.0  # the window is long enough to heat the box
+
+
+def test_disks_without_contact_are_left_out(graph):
+    active = active_disks(graph)
+    touched = np.zeros(graph.n, bool)
+    touched[graph.pairs.ravel()] = True
+    touched[graph.wall_links[:, 0]] = True
+    assert np.array_equal(active, touched)
+
+
+def test_cell_means_of_a_linear_field_and_the_probe_and_profile_cells():
+    """Four equal disks placed symmetrically about each cell centre: the cell mean of
+    T = a + b x + c y is T at the centre, exactly; a disk of zero weight changes nothing;
+    the probe cell and the four profiles are the nearest rows and columns (ties: lower)."""
+    grid = Grid.uniform(2.0, 0.5, 8, 4)
+    xc, yc = np.meshgrid(grid.xc, grid.yc)
+    offsets = np.array([[0.05, 0.02], [-0.05, -0.02], [0.05, -0.02], [-0.05, 0.02]])
+    x = (np.column_stack([xc.ravel(), yc.ravel()])[:, None, :] + offsets).reshape(-1, 2)
+    x = np.vstack([x, [[0.1, 0.1]]])
+    weight = np.r_[np.full(len(x) - 1, 2.0), 5.0]
+    active = np.r_[np.ones(len(x) - 1, bool), False]
+    sampler = CellSampler(x, weight, grid.x_faces, grid.y_faces, active)
+    field = sampler.field(3.0 + 5.0 * x[:, 0] - 7.0 * x[:, 1])
+    assert field == pytest.approx(3.0 + 5.0 * xc - 7.0 * yc, rel=1e-13)
+    values = np.arange(len(x), dtype=float)
+    cell = grid.nearest_cell(1.0, 0.4)  # x = 1.0 is a face: the tie goes to column 3
+    assert cell == 3 * 8 + 3
+    assert sampler.cell_value(values, cell) == pytest.approx(values[4 * cell:4 * cell + 4].mean())
+    assert sampler.cells_series(values[None, :], np.array([cell]))[0, 0] == pytest.approx(
+        sampler.cell_value(values, cell))
+    probes = {"A": (1.0, 0.4), "B": (0.08, 0.4)}
+    prof = profile_cells(grid, probes, 0.5)
+    assert prof["vertical_A"][1].tolist() == [3] * 4
+    assert prof["vertical_B"][1].tolist() == [0] * 4
+    assert prof["horizontal_mid"][0].tolist() == [1] * 8  # y = 0.25 is a face: row 1
+    assert prof["horizontal_AB"][0].tolist() == [3] * 8
+    assert nearest_index(np.array([0.0, 1.0]), 0.5) == 0
+    assert sampler.mean(values) == pytest.approx(values[:-1].mean())
+
+
+def test_validation_settings_refuse_heat_stages_that_miss_the_end(packing, graph):
+    with pytest.raises(ValueError, match="whole steps"):
+        _solve(packing, graph, ((1.0, 0.3), (40.0, 2.0)))
+    assert ValidationSettings().heat_steps[-1][0] == ValidationSettings().t_end

@@ -1,0 +1,86 @@
+"""``grainheat validate`` end to end on a small packing, through the real service on
+loopback: the JSON contract, the report files, and bad input."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+CLI = [sys.executable, "-m", "grainheat.clients.cli"]
+
+
+def _run(*args, timeout=600):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("validate")
+    packing = tmp / "packing.h5"
+    out = _run("validate", "--regenerate", "--particles", "400", "--packing", str(packing),
+               "--out", str(tmp / "report"), "--json")
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout), tmp, packing
+
+
+def test_json_has_the_contract_keys_and_shapes(small_run):
+    result, _, _ = small_run
+    assert result["packing"]["particles"] == 400
+    assert 0.05 < result["packing"]["porosity"] < 0.25
+    sub = result["subregions"]
+    for key in ("porosity", "f", "kxx", "kyy", "kxy"):
+        assert np.asarray(sub[key]).shape == (2, 10)
+        assert np.all(np.isfinite(sub[key]))
+    assert 0 <= sub["outside_validity"] <= 20
+    assert set(result["probes_m"]) == {"A", "B"}
+    times = {"500", "1000", "2000", "5000"}
+    for block in (result["dem"], result["fvm"]["without_ml"], result["fvm"]["with_ml"]):
+        assert set(block["mean_temperature_k"]) >= times
+        assert set(block["probes_k"]["A"]) >= times and set(block["probes_k"]["B"]) >= times
+        assert block["wall_time_s"] > 0
+        # heated from below at 100 K from 0 K: bounded, and rising
+        series = [block["mean_temperature_k"][t] for t in ("500", "1000", "2000", "5000")]
+        assert 0 < series[0] <= series[-1] <= 100 + 1e-6
+    for run in ("without_ml", "with_ml"):
+        assert set(result["errors_percent"][run]) >= {"A", "B", "mean"}
+        assert all(np.isfinite(result["errors_percent"][run][k]) for k in ("A", "B", "mean"))
+    assert result["fvm"]["with_ml"]["coupling"]["provider"] == "http"
+    # 400 disks: a box of 0.44 m × 0.087 m, cells of the paper's size: one per sub-region
+    assert result["grid"] == {"nx": 10, "ny": 2, "dt_s": 1.0}
+    assert result["fvm"]["with_ml"]["coupling"]["cells_sent"] == 20
+    assert result["dem"]["energy_balance_residual"] < 1e-9
+    assert result["wall_time_s"]["total"] > 0
+
+
+def test_report_files_are_written(small_run):
+    result, tmp, _ = small_run
+    report = tmp / "report"
+    text = (report / "validation.md").read_text()
+    assert "## Errors" in text and "../shared" not in text
+    for name in ("packing", "conductivity", "dem_maps", "fvm_maps", "time", "profiles"):
+        assert (report / "figures" / f"validation_{name}.png").stat().st_size > 10_000
+    assert json.loads((report / "validation.json").read_text())["packing"]["particles"] == 400
+
+
+def test_the_stored_packing_reruns_to_the_same_answer(small_run):
+    """Without --regenerate the file is read back: the same sub-region maps and DEM answer."""
+    result, _, packing = small_run
+    out = _run("validate", "--packing", str(packing), "--json")
+    assert out.returncode == 0, out.stderr[-3000:]
+    again = json.loads(out.stdout)
+    assert again["subregions"]["kyy"] == result["subregions"]["kyy"]
+    assert again["dem"]["mean_temperature_k"] == result["dem"]["mean_temperature_k"]
+
+
+@pytest.mark.parametrize("args, expect", [
+    (("--particles", "100"), "need --regenerate"),
+    (("--regenerate", "--particles", "5"), "--particles"),
+    (("--regenerate", "--wall-speed", "-1"), "--wall-speed"),
+    (("--packing", "/nonexistent/p.h5"), "no packing file"),
+])
+def test_bad_input_is_a_clear_error(args, expect, tmp_path):
+    out = _run("validate", *args, "--json", timeout=120)
+    assert out.returncode == 2, out.stderr
+    assert expect in out.stderr and "Traceback" not in out.stderr
+    assert out.stdout == ""
