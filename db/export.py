@@ -1,4 +1,4 @@
-"""The training dataset from the database, with SPEC.md §4's frame-invariance augmentation.
+"""The training dataset from the database, with docs/method.md §4's frame-invariance augmentation.
 
 Rotating an RVE by 90° swaps K̃xx ↔ K̃yy and Fxx ↔ Fyy, flips the signs of K̃xy, Fxy and f,
 and leaves η unchanged: each RVE gives itself (rotation 0) and its twin (rotation 90).

@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
                      help="folder for series.csv, profiles.json, maps (PNG) and VTK files")
     add_json_flag(run)
     run.set_defaults(func=cmd_run)
-    b = bench.add_parser("fvm", help="the 80 × 16, 5000-step scene of SPEC.md §6 (isotropic "
+    b = bench.add_parser("fvm", help="the 80 × 16, 5000-step scene of docs/method.md §6 (isotropic "
                                      "baseline): time per step and in each part")
     b.add_argument("--repeats", type=int, default=3, help="in-process repeats (median)")
     add_json_flag(b)

@@ -2,7 +2,7 @@
 
 A provider maps per-cell inputs — porosity η, fabric F = (Fxx, Fyy, Fxy) and the material
 conductivity k — to the cell's conductivity tensor K = (Kxx, Kyy, Kxy) in W/(m·K)
-(SPEC.md §0: K = k·K̃). At every online update the loop sends the provider only the cells
+(docs/method.md §0: K = k·K̃). At every online update the loop sends the provider only the cells
 whose inputs changed since the last update, re-assembles and re-factorizes only when K (or
 ρc_p) changed, and counts queries, cells sent, factorizations and the time in each.
 """
@@ -150,7 +150,7 @@ class CouplingReport:
 
 
 def rho_cp_of(micro: Microstructure, density: float, heat_capacity: float) -> np.ndarray:
-    """Effective inertia ρc_p = ρs c_ps (1 − η), J/(m³·K) (SPEC.md §5, air neglected)."""
+    """Effective inertia ρc_p = ρs c_ps (1 − η), J/(m³·K) (docs/method.md §5, air neglected)."""
     return density * heat_capacity * (1.0 - micro.porosity)
 
 

@@ -1,4 +1,4 @@
-"""2D rectilinear cell-centred grids (SPEC.md §5).
+"""2D rectilinear cell-centred grids (docs/method.md §5).
 
 Cells are indexed ``c = j·nx + i`` (x fastest, as OpenFOAM's blockMesh). Lengths in m; the
 out-of-plane depth is 1 m, so a cell's volume is dx·dy·1 m and a face's area its length × 1 m.

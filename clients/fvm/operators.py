@@ -1,4 +1,4 @@
-"""Finite-volume operator of −∇·(K∇T) with a full tensor K per cell (SPEC.md §5, Eq. 1–2).
+"""Finite-volume operator of −∇·(K∇T) with a full tensor K per cell (docs/method.md §5, Eq. 1–2).
 
 The semi-discrete system is ``C dT/dt = −A T + b`` with C = diag(ρc_p V). ``A T`` is the heat
 leaving each cell through its faces (W per metre of depth) and ``b`` the boundary sources.

@@ -1,6 +1,6 @@
-"""Transient heat diffusion ρc_p ∂T/∂t = ∇·(K∇T) on a rectilinear grid (SPEC.md §5, Eq. 1).
+"""Transient heat diffusion ρc_p ∂T/∂t = ∇·(K∇T) on a rectilinear grid (docs/method.md §5, Eq. 1).
 
-``C dT/dt = −A T + b`` (:mod:`.operators`) is integrated with implicit Euler (SPEC, first
+``C dT/dt = −A T + b`` (:mod:`.operators`) is integrated with implicit Euler (the method, first
 order, L-stable, monotone for an M-matrix A), Crank–Nicolson (second order, A-stable, may
 ring at t = 0 on a jump) or BDF2 (second order, L-stable, one Euler start-up step). The
 matrix of each scheme is factorized once (SuperLU) while K and dt stay fixed; a step is one

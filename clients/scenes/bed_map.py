@@ -1,6 +1,6 @@
 """The bed-map scene: a non-uniform bed from the database, heated without and with ML.
 
-The validation box of SPEC.md §6 (80 × 16 cells, bottom at 100 K, other sides insulated,
+The validation box of docs/method.md §6 (80 × 16 cells, bottom at 100 K, other sides insulated,
 dt = 1 s, 5000 s) is split into 10 × 2 sub-regions. Each takes the microstructure of a
 database RVE (or of its 90° twin): denser and more vertically oriented (f < 0) towards the
 lateral walls, looser and isotropic in the middle, like the reference DEM box. The FVM runs

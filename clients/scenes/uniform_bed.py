@@ -1,8 +1,8 @@
 """The uniform-bed scene: one RVE drives the macroscale FVM, without and with the surrogate.
 
 The most complete pipeline until the inference service and the validation scene land: make
-one RVE by wall compression (SPEC.md §3), homogenize K = k·K̃ (Eq. 17), its porosity and
-fabric, then heat the validation box of SPEC.md §6 (80 × 16 cells, bottom at 100 K, other
+one RVE by wall compression (docs/method.md §3), homogenize K = k·K̃ (Eq. 17), its porosity and
+fabric, then heat the validation box of docs/method.md §6 (80 × 16 cells, bottom at 100 K, other
 sides insulated, dt = 1 s, 5000 s) filled uniformly with that microstructure, twice: with
 the directly homogenized K ("without ML") and with K from the shipped surrogate fed the
 RVE's (η, f) in-process ("with ML"), and compare.

@@ -1,6 +1,6 @@
 """Throughput of the DEM engine on the 500-disk wall-compression scene (``grainheat bench dem``).
 
-The scene is SPEC.md §3 steps 1–2 with §1's material: the anchor recipe of
+The scene is docs/method.md §3 steps 1–2 with §1's material: the anchor recipe of
 ``shared/anchors/dem`` (500 disks, U[3, 7] mm, box porosity 0.575, walls at 5 mm/s each,
 dt = 2·10⁻⁵ s, run to box porosity 0.16 unless a step count is given).
 
@@ -80,7 +80,7 @@ def run_dem_benchmark(steps: int | None = None, packing: np.ndarray | None = Non
     neighbours = min(build_time / total, 1.0)
     forces = min(pair_time / total, 1.0 - neighbours)
     return {
-        "scene": "500-disk isotropic wall compression (SPEC.md §3 steps 1-2, §1 material)",
+        "scene": "500-disk isotropic wall compression (docs/method.md §3 steps 1-2, §1 material)",
         "packing": "anchor packing.csv" if packing is not None else "generated, seed 12345",
         "particles": q.n,
         "steps": done,
@@ -122,8 +122,8 @@ def lattice_packing(n: int, width: float, height: float, seed: int = 0) -> np.nd
 
 
 def heated_lattice(n: int = 13500):
-    """:func:`lattice_packing` in the SPEC.md §6 box (2.5384 × 0.5077 m), bottom wall at
-    100 K, the others insulated, SPEC.md §1 material: a static DEM state for heat benchmarks."""
+    """:func:`lattice_packing` in the docs/method.md §6 box (2.5384 × 0.5077 m), bottom wall at
+    100 K, the others insulated, docs/method.md §1 material: a static DEM state for heat benchmarks."""
     from .driver import DemSimulation
     from .params import Material
     from .state import Particles, Walls
@@ -139,7 +139,7 @@ def heated_lattice(n: int = 13500):
 
 def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
                        explicit_window: float = 100.0) -> dict:
-    """Frozen-network heating of a ≈``n``-disk packing (SPEC.md §6 box and conditions).
+    """Frozen-network heating of a ≈``n``-disk packing (docs/method.md §6 box and conditions).
 
     Bottom wall at 100 K, the others insulated, T(0) = 0 K, k = 100 W/(m·K),
     cp = 100 J/(kg·K). The frozen network (BDF2) runs to ``t_end``; the explicit pipe

@@ -1,4 +1,4 @@
-"""Scalar contact laws, one function per equation of SPEC.md §2 (Eq. 5–11).
+"""Scalar contact laws, one function per equation of docs/method.md §2 (Eq. 5–11).
 
 All functions are ``numba.njit(inline="always")`` scalars so that the pair-loop kernels in
 :mod:`.forces`, :mod:`.walls` and :mod:`.thermal` compile them into one loop; they are plain
@@ -7,7 +7,7 @@ length (1 m): stiffnesses are in N/m per metre of rod, forces in N, conductances
 
 Sign convention: for a pair (i, j) the unit normal ``n`` points from i to j, the tangent is
 ``t = (−n_y, n_x)``. In 2D the tangential spring is a scalar along ``t``, so it turns with the
-contact frame by construction (SPEC.md §2, "rotate the stored tangential force").
+contact frame by construction (docs/method.md §2, "rotate the stored tangential force").
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def pair_stiffness(young_modulus: float, r1: float, r2: float) -> float:
 
 @njit(cache=True, inline="always")
 def wall_stiffness(young_modulus: float, radius: float, factor: float) -> float:
-    """Normal stiffness of a disk against a flat wall, s_n = factor·E·r, N/m (Eq. 7; SPEC: 2)."""
+    """Normal stiffness of a disk against a flat wall, s_n = factor·E·r, N/m (Eq. 7; the method: 2)."""
     return factor * young_modulus * radius
 
 
@@ -67,7 +67,7 @@ def overlap_chord(r1: float, r2: float, distance: float) -> float:
     """In-plane width of the contact a_p: the common chord of two overlapping circles, m.
 
     Zero when the circles do not overlap; the smaller diameter when one contains the other's
-    centre region entirely (SPEC.md §2, Eq. 11 in 2D; multiply by 1 m for the area).
+    centre region entirely (docs/method.md §2, Eq. 11 in 2D; multiply by 1 m for the area).
     """
     if distance >= r1 + r2:
         return 0.0

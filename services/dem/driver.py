@@ -40,12 +40,12 @@ class RunReport:
 
 
 class DemSimulation:
-    """A DEM run of disks between four walls (SPEC.md §2).
+    """A DEM run of disks between four walls (docs/method.md §2).
 
     Args:
         particles: the disks (updated in place as the run advances).
         walls: the walls (updated in place).
-        material: SPEC.md §1 material.
+        material: docs/method.md §1 material.
         settings: numerical settings; ``settings.time_step`` above the critical step
             (:func:`.integrate.critical_time_step`) is refused with :class:`ParameterError`.
     """
@@ -288,7 +288,7 @@ class DemSimulation:
                 "total": kinetic + rotational + float(elastic)}
 
     def box_porosity(self) -> float:
-        """1 − Σ π r² / box area (the anchor scene's measure; SPEC.md §3 uses the hull)."""
+        """1 − Σ π r² / box area (the anchor scene's measure; docs/method.md §3 uses the hull)."""
         w = self.walls.position
         return 1.0 - float(np.sum(np.pi * self.particles.radius**2)) / (
             (w[1] - w[0]) * (w[3] - w[2]))

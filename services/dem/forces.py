@@ -1,4 +1,4 @@
-"""Pair-force kernel: Eq. 5–8 over the Verlet half list, equal and opposite (SPEC.md §2).
+"""Pair-force kernel: Eq. 5–8 over the Verlet half list, equal and opposite (docs/method.md §2).
 
 Arrays in, arrays out: the kernel adds each listed pair's contact force and torque to
 ``force`` and ``torque`` and updates the pair's tangential history ``ft`` in place.

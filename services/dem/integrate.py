@@ -1,4 +1,4 @@
-"""Time integration: the critical step and the many-steps-per-call leapfrog kernel (SPEC.md §2).
+"""Time integration: the critical step and the many-steps-per-call leapfrog kernel (docs/method.md §2).
 
 The integrator is leapfrog (kick–drift, symplectic, second order): velocities and spins live
 at half steps, ``v^{n+1/2} = v^{n−1/2} + dt (f^n + f_d^n)/m`` and

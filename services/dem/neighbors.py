@@ -1,4 +1,4 @@
-"""Verlet neighbour list with a skin, built on a cell grid in O(N) (SPEC.md §2; DESIGN.md).
+"""Verlet neighbour list with a skin, built on a cell grid in O(N) (docs/method.md §2; DESIGN.md).
 
 The list is a half list in CSR form: the neighbours j > i of disk i are
 ``nbr[start[i]:start[i+1]]``, sorted, each pair once. A pair is listed when its gap is below

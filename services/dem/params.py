@@ -1,4 +1,4 @@
-"""Typed, validated parameters of the DEM engine (SPEC.md §1–2).
+"""Typed, validated parameters of the DEM engine (docs/method.md §1–2).
 
 Every physical field carries its SI unit in its description. The models are frozen and refuse
 unknown keys, NaN and infinities; :func:`validated` turns pydantic's error into a
@@ -22,7 +22,7 @@ class _Frozen(BaseModel):
 
 
 class Material(_Frozen):
-    """Particle material of the reference study (SPEC.md §1 defaults)."""
+    """Particle material of the reference study (docs/method.md §1 defaults)."""
 
     density: float = Field(2650.0, gt=0, description="particle density ρs, kg/m³")
     young_modulus: float = Field(600e6, gt=0, description="Young's modulus E, Pa (Eq. 7)")
@@ -41,12 +41,12 @@ class Material(_Frozen):
 
     @property
     def friction_coefficient(self) -> float:
-        """Coulomb coefficient tan φ (SPEC.md §1)."""
+        """Coulomb coefficient tan φ (docs/method.md §1)."""
         return math.tan(self.friction_angle)
 
 
 class SizeDistribution(_Frozen):
-    """Disk radii, uniform in [r_min, r_max] (SPEC.md §1: 3–7 mm)."""
+    """Disk radii, uniform in [r_min, r_max] (docs/method.md §1: 3–7 mm)."""
 
     r_min: float = Field(3e-3, gt=0, description="smallest radius, m")
     r_max: float = Field(7e-3, gt=0, description="largest radius, m")
@@ -68,7 +68,7 @@ class SizeDistribution(_Frozen):
 
 
 class RunSettings(_Frozen):
-    """Numerical settings of a DEM run (SPEC.md §2)."""
+    """Numerical settings of a DEM run (docs/method.md §2)."""
 
     time_step: float | None = Field(
         None, gt=0,
@@ -83,7 +83,7 @@ class RunSettings(_Frozen):
         description="Verlet skin, m; the list is rebuilt when a disk has moved by half of it")
     wall_stiffness_factor: float = Field(
         2.0, gt=0,
-        description="wall stiffness s_n = factor × E × r, dimensionless (SPEC text: 2; "
+        description="wall stiffness s_n = factor × E × r, dimensionless (the method's text: 2; "
                     "the source's DEM code: 1)")
     max_overlap_fraction: float = Field(
         0.6, gt=0, lt=1,

@@ -1,7 +1,7 @@
 """State of a DEM run: small frozen dataclasses of arrays with documented shapes and units.
 
 The dataclasses are frozen (their fields cannot be rebound); the kernels update the arrays in
-place. Disks are rods of unit length: mass m = ρ π r² · 1 m, inertia I = m r²/2 (SPEC.md §1).
+place. Disks are rods of unit length: mass m = ρ π r² · 1 m, inertia I = m r²/2 (docs/method.md §1).
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Four axis-aligned flat walls: four comparisons per disk, no geometry search (SPEC.md §2).
+"""Four axis-aligned flat walls: four comparisons per disk, no geometry search (docs/method.md §2).
 
 Wall w has a coordinate ``wall_pos[w]`` and an inward unit normal ``e_w``::
 

@@ -76,7 +76,7 @@ def create_app(settings: ServiceSettings) -> FastAPI:
     app = FastAPI(title="grainheat inference", version="1", lifespan=lifespan,
                   generate_unique_id_function=_operation_id,
                   description="Conductivity tensors K = k·K̃(η, f) of granular beds from the "
-                              "trained surrogate (SPEC.md §4). JSON or binary columns.")
+                              "trained surrogate (docs/method.md §4). JSON or binary columns.")
 
     def holder() -> ModelHolder:
         if "holder" not in holder_box:

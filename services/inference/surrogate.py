@@ -1,5 +1,5 @@
 """The surrogate at inference time: an onnxruntime session checked against its card, and the
-map from microstructure to K (SPEC.md §0, §4). Torch-free.
+map from microstructure to K (docs/method.md §0, §4). Torch-free.
 
 * Scalar fabric f: the network is evaluated at (η, f) and gives (K̃xx, K̃yy), K̃xy = 0.
 * Full fabric tensor (Fxx, Fyy, Fxy): evaluated in the fabric's principal frame, at

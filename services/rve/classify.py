@@ -1,4 +1,4 @@
-"""Internal and peripheral disks, and the considered contacts (SPEC.md §3 step 5).
+"""Internal and peripheral disks, and the considered contacts (docs/method.md §3 step 5).
 
 *Peripheral* disks touch a wall; *internal* disks touch none. *Considered contacts* are
 disk–disk contacts with at least one internal disk: wall contacts and peripheral–peripheral

@@ -1,8 +1,8 @@
-"""The wall-compression scene of SPEC.md §3 steps 1–2: disks placed at random in a square
+"""The wall-compression scene of docs/method.md §3 steps 1–2: disks placed at random in a square
 box, four frictionless walls moving inward; and the step count to a target *box* porosity.
 
 The DEM benchmark runs this scene; ``grainheat rve`` compresses with it (the stop on the hull
-porosity and the relaxation criterion of SPEC.md §3 steps 3–4 are issue 3's open work).
+porosity and the relaxation criterion of docs/method.md §3 steps 3–4 are issue 3's open work).
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def compression_scene(n: int = 500, initial_porosity: float = 0.575, seed: int =
                       packing: np.ndarray | None = None) -> DemSimulation:
     """A box of ``n`` disks at ``initial_porosity`` with walls moving inward.
 
-    ``speed`` defaults to the mean radius per second (SPEC.md §3: 5 mm/s). ``packing``
+    ``speed`` defaults to the mean radius per second (docs/method.md §3: 5 mm/s). ``packing``
     (m, [n, 3] rows x y r, box centred at 0) replaces the random layout, e.g. the anchor's
     ``packing.csv``.
     """

@@ -17,7 +17,7 @@ from .hull import convex_hull, polygon_area, porosity_in_hull
 
 @dataclass(frozen=True)
 class Homogenized:
-    """What SPEC.md §3 step 5 measures on one packing.
+    """What docs/method.md §3 step 5 measures on one packing.
 
     Attributes:
         porosity: η within the hull, dimensionless. fabric: F, [2, 2]. conductivity: K̃ = K/k,
@@ -36,7 +36,7 @@ class Homogenized:
 
     @property
     def scalar_fabric(self) -> float:
-        """f = F_xx − F_yy (SPEC.md §3)."""
+        """f = F_xx − F_yy (docs/method.md §3)."""
         return float(self.fabric[0, 0] - self.fabric[1, 1])
 
     @property

@@ -1,5 +1,5 @@
 """Homogenization volume: the convex hull of the considered contacts, and porosity in it
-(SPEC.md §3 step 5).
+(docs/method.md §3 step 5).
 
 Solid area within the hull counts each disk's area clipped to the hull polygon. By default
 overlaps are not subtracted (the *nominal* porosity of the source's RVE code); with
@@ -112,7 +112,7 @@ def lens_area(r1: np.ndarray, r2: np.ndarray, d: np.ndarray) -> np.ndarray:
 def porosity_in_hull(x: np.ndarray, radius: np.ndarray, vertices: np.ndarray,
                      overlapping_pairs: np.ndarray | None = None,
                      overlap_corrected: bool = False) -> float:
-    """Porosity η = void area / hull area within the hull (dimensionless, SPEC.md §3)."""
+    """Porosity η = void area / hull area within the hull (dimensionless, docs/method.md §3)."""
     area = polygon_area(vertices)
     if area <= 0:
         raise HullError("the hull has no area")

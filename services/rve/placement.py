@@ -1,4 +1,4 @@
-"""Seeded random placement of disks without overlap (SPEC.md §3, step 1).
+"""Seeded random placement of disks without overlap (docs/method.md §3, step 1).
 
 Random sequential addition on a cell grid: disks are placed largest first, each at uniform
 random positions until one does not overlap any disk placed before (nor the box sides).

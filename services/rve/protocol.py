@@ -1,10 +1,10 @@
-"""The RVE generation protocol of SPEC.md §3: place, compress to a hull porosity, relax,
+"""The RVE generation protocol of docs/method.md §3: place, compress to a hull porosity, relax,
 homogenize. No heat is integrated anywhere (Eq. 17 is geometric).
 
 Compression stop. The walls move until the porosity η in the hull of the considered contacts
 (:mod:`.hull`) reaches the target. η is evaluated between chunks of steps, not every step:
 the stop test is armed once ``arm_fraction`` of the disks are in considered contacts (before
-that a handful of contacts can span a hull of tiny porosity, SPEC.md §3 step 3); then the
+that a handful of contacts can span a hull of tiny porosity, docs/method.md §3 step 3); then the
 next check is placed by extrapolating the measured rate dη/dstep, aiming at the target, and
 never more than ``max_check_steps`` ahead. The walls stop at the first check with
 η ≤ target + ``porosity_tolerance``; as the extrapolated approach lands short of the target and
@@ -42,7 +42,7 @@ CODE_VERSION = "rve-1"
 
 
 class ProtocolSettings(BaseModel):
-    """Settings of the compression stop and the relaxation (SPEC.md §3 steps 3–4)."""
+    """Settings of the compression stop and the relaxation (docs/method.md §3 steps 3–4)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
@@ -69,7 +69,7 @@ class ProtocolSettings(BaseModel):
 
 
 class RveSpec(BaseModel):
-    """One RVE: everything that determines its result (SPEC.md §3)."""
+    """One RVE: everything that determines its result (docs/method.md §3)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
@@ -143,7 +143,7 @@ class RveResult:
 
 
 def measure(sim: DemSimulation, overlap_corrected: bool = False) -> Homogenized:
-    """Homogenize the simulation's current state (SPEC.md §3 step 5)."""
+    """Homogenize the simulation's current state (docs/method.md §3 step 5)."""
     pairs, _ = sim.contacts()
     return homogenize(sim.particles.position, sim.particles.radius, sim.walls.position, pairs,
                       overlap_corrected)
@@ -245,7 +245,7 @@ def relax(sim: DemSimulation, settings: ProtocolSettings,
 
 
 def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
-    """Make one RVE (SPEC.md §3 steps 1–5). Mechanics only: temperature is never touched."""
+    """Make one RVE (docs/method.md §3 steps 1–5). Mechanics only: temperature is never touched."""
     p = spec.protocol
     t0 = time.perf_counter()
     sim = compression_scene(n=spec.particles, initial_porosity=p.initial_porosity,

@@ -1,4 +1,4 @@
-"""The representativeness study of SPEC.md §3: volumetric conductivity and contact-normal
+"""The representativeness study of docs/method.md §3: volumetric conductivity and contact-normal
 roses versus the number of particles per RVE, over seeds, isotropic compression.
 
 Jobs run on local processes (one thread each, all cores), largest first; the coordinator

@@ -1,11 +1,11 @@
-"""Homogenization in the squares of a grid over a box (SPEC.md §6, "local microstructure").
+"""Homogenization in the squares of a grid over a box (docs/method.md §6, "local microstructure").
 
 The box [x0, x1] × [y0, y1] is split into ``rows × columns`` rectangles (square for the
 validation box). In each rectangle S, with the same Eq. 12 and Eq. 17 as an RVE
 (:mod:`.homogenize`) but S in place of the hull:
 
 - **porosity** η = 1 − Σ_i |disk_i ∩ S| / |S|: every disk's area clipped to S, overlaps not
-  subtracted (the *nominal* porosity of SPEC.md §3; ``overlap_corrected`` subtracts each
+  subtracted (the *nominal* porosity of docs/method.md §3; ``overlap_corrected`` subtracts each
   contact's lens, counted in the rectangle of its contact point);
 - **contacts**: every disk–disk contact belongs to the one rectangle that holds its contact
   point (the centre of its chord, on the line of centres), so each contact counts once and the

@@ -1,4 +1,4 @@
-"""The training set: (η, f) → (K̃xx, K̃yy) from the database, split by RVE (SPEC.md §4).
+"""The training set: (η, f) → (K̃xx, K̃yy) from the database, split by RVE (docs/method.md §4).
 
 The 80/20 split is drawn over RVE keys (seeded), so each RVE and its 90°-rotated twin fall on
 the same side and the validation measures RVEs the network never saw.

@@ -1,4 +1,4 @@
-"""Campaigns: the grid of RVE job specs (SPEC.md §4) from a preset or a TOML file.
+"""Campaigns: the grid of RVE job specs (docs/method.md §4) from a preset or a TOML file.
 
 The paper preset: target porosity 10.0 % … 18.0 % in steps of 0.5 % (17 levels) × 8
 horizontal/vertical wall-speed ratios from isotropic (1) to purely horizontal (0), 500 disks,
@@ -43,7 +43,7 @@ class Count(BaseModel):
 
 
 class Campaign(BaseModel):
-    """A grid of target porosities × wall-speed ratios (SPEC.md §4)."""
+    """A grid of target porosities × wall-speed ratios (docs/method.md §4)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     name: str = Field(min_length=1)

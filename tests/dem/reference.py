@@ -1,6 +1,6 @@
 """Pure-NumPy O(N²) twins of the numba kernels (STYLE.md practice 13).
 
-Written from SPEC.md Eq. 5–9 directly, vectorized over all pairs, without the Verlet list.
+Written from docs/method.md Eq. 5–9 directly, vectorized over all pairs, without the Verlet list.
 """
 from __future__ import annotations
 

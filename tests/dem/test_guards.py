@@ -1,4 +1,4 @@
-"""Blow-up guards and the time-step bound (SPEC.md §2)."""
+"""Blow-up guards and the time-step bound (docs/method.md §2)."""
 import numpy as np
 import pytest
 

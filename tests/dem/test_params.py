@@ -1,4 +1,4 @@
-"""Parameter objects: SPEC.md §1 defaults, and bad values refused with field and range."""
+"""Parameter objects: docs/method.md §1 defaults, and bad values refused with field and range."""
 import math
 
 import pytest

@@ -1,4 +1,4 @@
-"""The FVM against known answers (SPEC.md §5): the 1D slab series solution and its
+"""The FVM against known answers (docs/method.md §5): the 1D slab series solution and its
 convergence orders, a rotated anisotropic manufactured solution, the energy balance."""
 import math
 

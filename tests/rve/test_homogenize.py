@@ -1,4 +1,4 @@
-"""Homogenization against hand-countable packings (SPEC.md §3 step 5, Eq. 12, 17)."""
+"""Homogenization against hand-countable packings (docs/method.md §3 step 5, Eq. 12, 17)."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Seeded random placement (SPEC.md §3 step 1) and reproducible compression."""
+"""Seeded random placement (docs/method.md §3 step 1) and reproducible compression."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""The RVE protocol (SPEC.md §3 steps 1–5) on small packings.
+"""The RVE protocol (docs/method.md §3 steps 1–5) on small packings.
 
 Walls move 2–4× faster than SPEC's 5 mm/s to keep the tests short; the stop logic is the
 same. Statistical assertions use fixed seeds; their margins are stated beside them.

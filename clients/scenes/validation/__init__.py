@@ -1,4 +1,4 @@
-"""The validation scene (SPEC.md §6 and docs/validation.md): a 13 500-disk DEM reference
+"""The validation scene (docs/method.md §6 and docs/validation.md): a 13 500-disk DEM reference
 box heated from below, against the FVM fed the box's 10 × 2 sub-region microstructure with
 directly homogenized K ("without ML") and with K from the inference service ("with ML").
 

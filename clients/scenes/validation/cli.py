@@ -116,9 +116,11 @@ def cmd_validate(args: argparse.Namespace) -> dict:
         packing = load_packing(path)
     bar = StepBar("dem heat")
     try:
+        from grainheat.db.store import default_db_path
+
         result = run_validation(packing, Path(model),
                                 ValidationSettings(resolution_check=args.out is not None),
-                                progress=bar.heat)
+                                progress=bar.heat, db=args.db or default_db_path())
     finally:
         bar.close()
     arrays = result.pop("arrays")

@@ -2,7 +2,7 @@
 contact network of the relaxed packing.
 
 Why freezing is valid: the packing is relaxed and its walls are fixed, so no disk moves while
-it heats (thermal expansion is not modelled, SPEC.md §2). The pipe conductances G = k a_p/l_p
+it heats (thermal expansion is not modelled, docs/method.md §2). The pipe conductances G = k a_p/l_p
 depend only on the geometry, so they are constants, and the explicit coupled DEM of the
 source — which re-evaluates the same constant G at every mechanical step of ~2·10⁻⁵ s — solves
 the same linear system ``C dT/dt = −L T + b`` as the frozen network, only with forward Euler
@@ -12,7 +12,7 @@ and 2 s once the field is smooth, and their error is measured against steps four
 (``benchmarks/validation_heat_steps.py``); :func:`explicit_check` runs the explicit pipe model of
 the coupled DEM over a window and compares.
 
-Set-up (SPEC.md §6): T(0) = 0 K everywhere, the bottom wall held at 100 K, the other walls
+Set-up (docs/method.md §6): T(0) = 0 K everywhere, the bottom wall held at 100 K, the other walls
 insulated. Energy balance: with implicit Euler, Σ C ΔT equals the heat let in by the bottom
 wall at the new time level, step by step; with BDF2 the same holds for its multistep
 combination. :attr:`HeatSolution.energy_residual` is that identity's relative residual.

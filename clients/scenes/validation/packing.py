@@ -1,4 +1,4 @@
-"""The reference packing of the validation scene (SPEC.md §6): disks of the SPEC.md §1
+"""The reference packing of the validation scene (docs/method.md §6): disks of the docs/method.md §1
 material compressed by four flat frictionless walls into a W × H box, then relaxed.
 
 Protocol (every number a field of :class:`PackingSpec`):
@@ -6,7 +6,7 @@ Protocol (every number a field of :class:`PackingSpec`):
 1. **Place** the disks at random without overlap (seeded) in a box that has a margin d₀ on
    every side of the final W × H box, d₀ chosen so that the box porosity is
    ``initial_porosity`` (55 %).
-2. **Compress** with all four walls moving inward at the *same* speed — SPEC.md §3's isotropic
+2. **Compress** with all four walls moving inward at the *same* speed — docs/method.md §3's isotropic
    compression (equal wall speeds) — so the walls reach the final box together. In a 5 : 1 box
    equal speeds mean a vertical strain five times the horizontal one, and while the disks are
    loose the lateral walls compact only the material next to them: the packing comes out
@@ -21,7 +21,7 @@ Protocol (every number a field of :class:`PackingSpec`):
    (:func:`grainheat.services.rve.protocol.relax`), checked every ``relax_check_steps``, for
    at most ``max_relax_steps``; whether it converged is recorded.
 
-The porosity reported is the nominal one of SPEC.md §3 (disk areas clipped to the measured
+The porosity reported is the nominal one of docs/method.md §3 (disk areas clipped to the measured
 region, overlaps not subtracted), as everywhere else in grainheat. Coordinates: the final box
 is [0, W] × [0, H] (m), the frame of the FVM grid.
 
@@ -57,7 +57,7 @@ FORMAT = "grainheat-validation-packing-1"
 
 
 class PackingSpec(BaseModel):
-    """Everything that determines the reference packing (SPEC.md §6; defaults: the paper's)."""
+    """Everything that determines the reference packing (docs/method.md §6; defaults: the paper's)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
@@ -74,7 +74,7 @@ class PackingSpec(BaseModel):
                                   description="wall speed while the disks are loose, m/s")
     wall_speed: float = Field(0.02, gt=0, le=5.0,
                               description="wall speed from approach_porosity to the final "
-                                          "box, m/s (SPEC.md §3: the mean radius per second, "
+                                          "box, m/s (docs/method.md §3: the mean radius per second, "
                                           "0.005)")
     kinetic_ratio: float = Field(1e-5, gt=0, description="equilibrium: kinetic/elastic energy")
     unbalanced_ratio: float = Field(1e-2, gt=0,

@@ -6,7 +6,7 @@ A probe at a point (x, y) reads the cell that holds the point — the same cell 
 probe reads (the nearest cell centre, ties to the lower index; :meth:`.Grid.nearest_cell`) —
 so the DEM and FVM values stand for the same square. Profiles are the rows or columns of the
 same cell field; the mean temperature is over all disks with at least one contact (disk or
-heated wall): a disk with none never exchanges heat and is left out (SPEC.md §6).
+heated wall): a disk with none never exchanges heat and is left out (docs/method.md §6).
 """
 from __future__ import annotations
 

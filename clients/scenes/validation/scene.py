@@ -1,8 +1,8 @@
-"""The validation scene end to end (SPEC.md §6): sub-region microstructure, DEM heat on the
+"""The validation scene end to end (docs/method.md §6): sub-region microstructure, DEM heat on the
 frozen network, the FVM without ML (direct K) and with ML (K from the real service), and the
 comparison.
 
-Error measures (SPEC.md §6): for the mean temperature and the probes A and B,
+Error measures (docs/method.md §6): for the mean temperature and the probes A and B,
 ``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over every time both runs have (the DEM's steps
 that are FVM steps: every second up to 400 s, every 2 s after); also over t ≥
 ``resolved_after`` only, the time by which heat has diffused across one FVM cell (before it the
@@ -32,7 +32,7 @@ TEMPERATURE_SCALE = 100.0  # K, the bottom wall's temperature: errors are in % o
 
 @dataclass(frozen=True)
 class ValidationSettings:
-    """Numerical settings of the scene (defaults: SPEC.md §6)."""
+    """Numerical settings of the scene (defaults: docs/method.md §6)."""
 
     nx: int | None = None  # None: 80 × 16 on the paper's box, cells of the same size on others
     ny: int | None = None
@@ -50,7 +50,7 @@ class ValidationSettings:
 
 def probe_points(width: float, height: float, settings: ValidationSettings) -> dict:
     """A: the centre of the box in its upper part; B: near the left wall, same height
-    (SPEC.md §6). For the paper's box: A = (1.2692, 0.4) m, B = (0.08, 0.4) m."""
+    (docs/method.md §6). For the paper's box: A = (1.2692, 0.4) m, B = (0.08, 0.4) m."""
     a = settings.probe_a or (0.5 * width, 0.4 / 0.5077 * height)
     b = settings.probe_b or (0.08 / 2.5384 * width, 0.4 / 0.5077 * height)
     return {"A": tuple(map(float, a)), "B": tuple(map(float, b))}
@@ -87,7 +87,7 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
 
 
 def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
-                   progress=None) -> dict:
+                   progress=None, db: Path | None = None) -> dict:
     """Stages 2–5 of the validation scene on ``packing``; returns the JSON-able summary
     plus ``"arrays"`` (numpy series and fields for the report; not JSON)."""
     from grainheat.clients.api.client import ConductivityClient
@@ -207,8 +207,15 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                            - dem_series["mean"]) / TEMPERATURE_SCALE
         resolution = {"grid": f"{fine.nx} × {fine.ny}", "dt_s": fine.fvm_dt,
                       "mean_all": float(d.max()), "mean_resolved": float(d[late].max()),
+                      "at_time_s": float(dem_times[np.argmax(d)]),
+                      "signed_at_max": float(
+                          (arrays["mean"][np.rint(dem_times / fine.fvm_dt).astype(int)]
+                           - dem_series["mean"])[np.argmax(d)]),
                       "after_s": resolved_after, "base_mean_all": errors["without_ml"]["mean"],
+                      "steady": steady_check(packing, maps, grid),
                       "wall_time_s": time.perf_counter() - t0}
+        if db is not None and Path(db).is_file():
+            resolution["database"] = database_comparison(Path(db), maps, ml_k, k)
     kd = 100.0 * (ml_k[..., :2] / (k * maps.conductivity[..., :2]) - 1.0)
     dem_summary = {
         "mean_temperature_k": {f"{t:g}": float(heat.mean[s]) for t, s in dem_at.items()},
@@ -269,6 +276,87 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                          "dem_series": dem_series, "dem_times": dem_times,
                          "profiles": profiles}
     return summary
+
+
+def database_comparison(db_path: Path, maps: SubregionMaps, ml_k: np.ndarray,
+                        conductivity: float) -> dict:
+    """The database's own trend at the sub-regions' (η, f): a quadratic least-squares fit of
+    its K̃xx, K̃yy (with the 90° twins) in (η, f), against the service's and the sub-regions'
+    K. Mean relative differences, %."""
+    from grainheat.db.export import dataset
+    from grainheat.db.store import Store
+
+    with Store(db_path) as store:
+        data = dataset(store, "rot90")
+
+    def basis(eta, f):
+        return np.column_stack([np.ones_like(eta), eta, f, eta * eta, eta * f, f * f])
+
+    eta, f = maps.porosity.ravel(), maps.scalar_fabric.ravel()
+    out = {"rves": int(len(data["porosity"]) // 2)}
+    for c, name in enumerate(("kxx", "kyy")):
+        coef, residual, *_ = np.linalg.lstsq(basis(data["porosity"], data["f"]), data[name],
+                                             rcond=None)
+        fit = conductivity * (basis(eta, f) @ coef)
+        out[name] = {
+            "service_vs_fit_percent": float(100 * np.mean(ml_k[..., c].ravel() / fit - 1)),
+            "direct_vs_fit_percent": float(100 * np.mean(
+                conductivity * maps.conductivity[..., c].ravel() / fit - 1)),
+            "fit_rms_residual": float(np.sqrt(residual[0] / len(data[name])))
+            if len(residual) else None}
+    return out
+
+
+def steady_check(packing: Packing, maps: SubregionMaps, grid) -> dict:
+    """Steady conductance of the box, DEM network against the continuum with the sub-regions'
+    Eq. 17 K: 1 K across the box (bottom → top, then left → right, the other sides
+    insulated), the heat flow W/m through it in each model. The DEM's includes its wall
+    contacts at both ends; the FVM's is the same 80 × 16 discretization as the transient runs.
+    A ratio below 1 means Eq. 17's K conducts more than the disks' own network."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from grainheat.clients.fvm.operators import BoundaryCondition
+    from grainheat.clients.fvm.solver import solve_steady
+    from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
+
+    material = packing.spec.material
+    mass = material.density * np.pi * packing.radius**2
+    xc, yc = grid.centres()
+    w, h = packing.spec.width, packing.spec.height
+    col = np.minimum((xc / w * COLUMNS).astype(int), COLUMNS - 1)
+    row = np.minimum((yc / h * ROWS).astype(int), ROWS - 1)
+    k_cells = material.conductivity * maps.conductivity[row, col]
+    out = {}
+    for name, hot, cold, span, length in (("vertical", 2, 3, w, h), ("horizontal", 0, 1, h, w)):
+        temperature = np.zeros(4)
+        temperature[hot] = 1.0
+        fixed = np.zeros(4, bool)
+        fixed[[hot, cold]] = True
+        graph = contact_graph(packing.position, packing.radius, mass, packing.walls,
+                              temperature, fixed, material.conductivity,
+                              material.heat_capacity, packing.pairs)
+        net = FrozenNetwork(graph)
+        # rattlers have no conductance: a tiny diagonal keeps the matrix regular (their T = 0)
+        t_dem = spla.spsolve((net.laplacian + 1e-12 * sp.eye(graph.n)).tocsc(), net.source)
+        links = graph.wall_links
+        q_dem = float(np.sum((graph.wall_conductance * (1.0 - t_dem[links[:, 0]]))
+                             [links[:, 1] == hot]))
+        sides = {"left": 0, "right": 1, "bottom": 2, "top": 3}
+        bcs = {s: BoundaryCondition("temperature", float(temperature[i])) if fixed[i]
+               else BoundaryCondition() for s, i in sides.items()}
+        t_fvm = solve_steady(grid, k_cells, bcs)
+        if name == "vertical":
+            first = np.arange(grid.nx)
+            g = grid.dx * k_cells[first, 1] / (0.5 * grid.dy[0])
+        else:
+            first = np.arange(grid.ny) * grid.nx
+            g = grid.dy * k_cells[first, 0] / (0.5 * grid.dx[0])
+        q_fvm = float(np.sum(g * (1.0 - t_fvm[first])))
+        out[name] = {"dem_w_per_m": q_dem, "fvm_w_per_m": q_fvm, "ratio": q_dem / q_fvm,
+                     "dem_effective_k": q_dem * length / span,
+                     "fvm_effective_k": q_fvm * length / span}
+    return out
 
 
 def profile_cells(grid, probes: dict, height: float) -> dict:
