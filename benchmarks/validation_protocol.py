@@ -3,8 +3,8 @@
 Full-size reference packings (13 500 disks) for seeds × slow-phase wall speeds (0.02 m/s, the
 shipped protocol; 0.005 m/s, SPEC.md §3's speed, the mean radius per second), their 10 × 2
 sub-region maps (η, f, Kxx, Kyy), and the RMS differences between maps: same seed, other speed
-(the protocol's effect) against same speed, other seed (the seed-to-seed scatter). Packings
-are kept in ``--dir`` and reused.
+(the protocol's effect) against same speed, other seed (the seed-to-seed scatter); and the
+validation scene's errors on each packing. Packings are kept in ``--dir`` and reused.
 
     python benchmarks/validation_protocol.py --write     # about 12 min on one core
 """
@@ -20,6 +20,8 @@ import numpy as np
 from _tables import replace_section
 from grainheat.clients.scenes.validation.packing import (PackingSpec, load_packing,
                                                          make_packing, save_packing)
+from grainheat.clients.scenes.validation.scene import ValidationSettings, run_validation
+from grainheat.services.inference.surrogate import default_model_path
 from grainheat.services.rve.subregions import homogenize_subregions
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +44,7 @@ def main() -> None:
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()
     args.dir.mkdir(parents=True, exist_ok=True)
-    runs, times = {}, {}
+    runs, times, paths = {}, {}, {}
     for seed, speed in itertools.product(SEEDS, SPEEDS):
         if seed == 3 and speed != SPEEDS[0]:
             continue  # a third seed at the shipped speed only: a second scatter estimate
@@ -52,6 +54,7 @@ def main() -> None:
             save_packing(make_packing(PackingSpec(seed=seed, wall_speed=speed)), path)
             print(f"seed {seed} speed {speed}: {time.perf_counter() - t0:.0f} s", flush=True)
         packing = load_packing(path)
+        paths[seed, speed] = path
         runs[seed, speed] = maps_of(packing)
         times[seed, speed] = packing.provenance["wall_time_s"]["total"]
 
@@ -75,6 +78,19 @@ def main() -> None:
     lines.append("| **mean, scatter** | " + " | ".join(f"**{v:.4f}**" for v in mean_s) + " |")
     lines += ["", "Wall time to make each packing (s, one core): " + ", ".join(
         f"seed {s} at {v:g} m/s: {t:.0f}" for (s, v), t in times.items()) + "."]
+    lines += ["", "The validation scene on each packing (`run_validation`, the shipped model): "
+              "max over time of |T_FVM − T_DEM| / 100 K, %, and the DEM's temperatures at "
+              "1000 s.", "",
+              "| packing | without ML: A | B | mean | with ML: A | B | mean | "
+              "DEM mean at 1000 s (K) | DEM A at 1000 s (K) |", "|---|" + "---|" * 8]
+    for (seed, speed), path in paths.items():
+        r = run_validation(load_packing(path), default_model_path(),
+                           ValidationSettings(coupled_steps=10))
+        e = r["errors_percent"]
+        lines.append(f"| seed {seed}, {speed:g} m/s | " + " | ".join(
+            f"{e[run][k]:.2f}" for run in ("without_ml", "with_ml") for k in ("A", "B", "mean"))
+            + f" | {r['dem']['mean_temperature_k']['1000']:.2f} | "
+              f"{r['dem']['probes_k']['A']['1000']:.2f} |")
     body = "\n".join(lines)
     print(body)
     if args.write:

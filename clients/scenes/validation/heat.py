@@ -39,7 +39,7 @@ class HeatSolution:
 
     Attributes:
         times: s, [m + 1] (every step, from 0). mean: volume-weighted mean over the active
-        disks, K, [m + 1]. cells: cell means at the requested cells, K, [m + 1, c].
+        disks, K, [m + 1]. cells: means over the requested cells (or groups), K, [m + 1, c].
         snapshots: {time (s): disk temperatures K [n]}. active: bool [n], disks with a
         contact. energy_residual: relative residual of the discrete energy balance.
         heat_in_j: heat let in by the bottom wall over the run, J (per metre).
@@ -93,15 +93,16 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
     """Integrate the frozen network from 0 K through the ``steps`` stages ((until, dt), s).
 
     weight: disk areas (m², [n]) for the mean and the cell means; cell_of_disk: the FVM cell
-    of each disk centre, [n]; cells: the cells to record at every step (the probes). Snapshot
-    times must fall on steps.
+    of each disk centre, [n]; cells: the cells (or groups of cells, one array each) whose
+    volume-weighted disk mean is recorded at every step (the probes). Snapshot times must fall
+    on steps.
     """
     t0 = time.perf_counter()
     net = FrozenNetwork(graph)
     active = active_disks(graph)
     w = np.where(active, weight, 0.0)
     w_total = w.sum()
-    masks = [np.nonzero((cell_of_disk == c) & active)[0] for c in cells]
+    masks = [np.nonzero(np.isin(cell_of_disk, np.atleast_1d(c)) & active)[0] for c in cells]
     capacity = graph.heat_capacity
     total_steps = sum(int(round((until - before) / dt)) for (until, dt), before in
                       zip(steps, [0.0, *[u for u, _ in steps[:-1]]]))

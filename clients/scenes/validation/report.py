@@ -378,6 +378,14 @@ with ML used that answer for every cell of those sub-regions.
 
 ## The heat problem
 
+Why the DEM heat runs on the frozen contact network: the packing is relaxed and its walls are
+fixed, so no disk moves while it heats (thermal expansion is not modelled). The pipe
+conductances k a_p / l_p depend on the geometry alone and are constants; the explicit coupled
+DEM of the source re-evaluates the same constants at every mechanical step (~2·10⁻⁵ s) and so
+solves the same linear system C dT/dt = −L T + b with forward Euler at a step 10⁵ times
+smaller than the heat needs. Implicit BDF2 on the frozen graph is stable at any step; its step
+error is in BENCHMARKS.md, and the explicit pipe model is checked against it below.
+
 T(0) = 0 K, bottom wall at 100 K, other walls insulated, 5000 s. DEM: the pipe model
 (Eq. 10–11) on the frozen contact network, {dem['scheme']} with {steps_text} (fine steps at the
 singular start, when the bottom jumps to 100 K); energy balance residual
@@ -388,9 +396,10 @@ largest difference over the disks {ex['max_abs_difference_k']:.4f} K, mean
 {ex['mean_abs_difference_k']:.4f} K. FVM: 80 × 16 cells, implicit Euler dt = 1 s,
 ρc_p = ρs cps (1 − η) per sub-region.
 
-Probes (the DEM value is the volume-weighted mean of the disks whose centres lie in the FVM
-cell that holds the point, the FVM value that cell's): A = {r['probes_m']['A']} m,
-B = {r['probes_m']['B']} m.
+Probes: A = {r['probes_m']['A']} m, B = {r['probes_m']['B']} m. Each reads the window of
+3 × 3 FVM cells centred on the cell that holds the point, in both models: the DEM value is the
+volume-weighted mean of the disks whose centres lie in the window (about 90 disks; a single
+cell holds about 10), the FVM value the mean of the same nine cells. Profiles compare single cells with the disks in them.
 
 ![DEM maps]({figs['dem_maps']})
 
@@ -432,8 +441,13 @@ Why, with the evidence:
   sub-regions the service's K differs from the sub-regions' own Eq. 17 K by
   {kdiff['kxx']:+.2f} % (Kxx) and {kdiff['kyy']:+.2f} % (Kyy), the largest single difference
   {kdiff['largest']:+.1f} %. {_database_text(res)}
-- **At A and B** both runs stay within 1 %: the lateral non-uniformity (Kyy 21–28 W/(m·K)
-  from the middle to the walls) is what makes B heat faster than A, and both runs follow it.
+- **At A and B** both runs stay within 1 % on this packing: the lateral non-uniformity (Kyy
+  21–28 W/(m·K) from the middle to the walls) is what makes B heat faster than A, and both
+  runs follow it. On four other full-size packings (seeds 2 and 3, and the method's slower
+  wall speed; BENCHMARKS.md, "Validation scene") the same scene gives 0.1–1.0 % at A and
+  0.1–0.5 % at B without ML, and 0.4–1.8 % and 0.4–1.3 % with ML: the packing-to-packing
+  spread of the comparison is as large as the errors themselves, and the with-ML run carries
+  the (η, f) closure's extra error on top.
 
 RMS difference along the profiles (FVM cells against the DEM cell means):
 

@@ -1,10 +1,12 @@
 """DEM disks onto the FVM grid: the rule that makes a disk field comparable to a cell field.
 
-**Point-to-disk rule.** The temperature of the DEM at a cell is the volume-weighted mean
-(weights: disk areas, i.e. heat capacities) of the disks whose *centres* lie in that cell.
-A probe at a point (x, y) reads the cell that holds the point — the same cell the FVM's
-probe reads (the nearest cell centre, ties to the lower index; :meth:`.Grid.nearest_cell`) —
-so the DEM and FVM values stand for the same square. Profiles are the rows or columns of the
+**Point-to-disk rule.** The temperature of the DEM over a set of cells is the volume-weighted
+mean (weights: disk areas, i.e. heat capacities) of the disks whose *centres* lie in those
+cells. A probe at a point (x, y) reads the window of 3 × 3 cells centred on the cell that
+holds the point (the nearest cell centre, ties to the lower index; :meth:`.Grid.nearest_cell`)
+in both models: the DEM's disks in the window (~90 disks on the paper's grid, against ~10 in
+one cell) and the FVM's mean of the same nine cells, so the two values stand for the same
+95 mm square. Profiles are the rows or columns of the
 same cell field; the mean temperature is over all disks with at least one contact (disk or
 heated wall): a disk with none never exchanges heat and is left out (docs/method.md §6).
 """

@@ -44,6 +44,7 @@ class ValidationSettings:
     coupled_steps: int = 400  # mechanical steps timed for the coupled-DEM extrapolation
     outside: str = "clamp"  # what the service does with (η, f) outside its validity region
     resolution_check: bool = False  # also run the direct-K FVM on a 2× finer grid, dt / 4
+    probe_window: int = 3  # a probe averages the window × window cells around the point
     probe_a: tuple[float, float] | None = None  # m; None: (W/2, 0.4 m) scaled to the box
     probe_b: tuple[float, float] | None = None  # m; None: (0.08 m, 0.4 m) scaled to the box
 
@@ -56,8 +57,18 @@ def probe_points(width: float, height: float, settings: ValidationSettings) -> d
     return {"A": tuple(map(float, a)), "B": tuple(map(float, b))}
 
 
+def probe_window_cells(grid, cell: int, window: int) -> np.ndarray:
+    """The window × window cells centred on ``cell`` (row-major), clipped to the grid."""
+    if window < 1 or window % 2 == 0:
+        raise ValueError(f"probe_window must be an odd number >= 1, got {window}")
+    i, j, half = cell % grid.nx, cell // grid.nx, window // 2
+    cols = np.arange(max(i - half, 0), min(i + half + 1, grid.nx))
+    rows = np.arange(max(j - half, 0), min(j + half + 1, grid.ny))
+    return (rows[:, None] * grid.nx + cols[None, :]).ravel()
+
+
 def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSettings,
-              probes: dict, conductivity):
+              probes: dict, conductivity, cell_probes: dict | None = None):
     """The FVM scene of the validation box with the sub-regions' (η, f) and ``conductivity``
     (a :class:`ConductivitySpec`): the baseline scene's boundary and initial conditions."""
     from grainheat.clients.fvm.scene import (DomainSpec, GridSpec, MaterialSpec,
@@ -78,7 +89,8 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
         "conductivity": conductivity,
         "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme="euler"),
         "output": {"times": list(OUTPUT_TIMES)},
-        "probes": [ProbeSpec(name=k, x=v[0], y=v[1]) for k, v in probes.items()],
+        "probes": [ProbeSpec(name=k, x=v[0], y=v[1])
+                   for k, v in (cell_probes or probes).items()],
         "profiles": [ProfileSpec(name="vertical_A", x=probes["A"][0]),
                      ProfileSpec(name="vertical_B", x=probes["B"][0]),
                      ProfileSpec(name="horizontal_mid", y=0.5 * h),
@@ -115,9 +127,10 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     grid = Grid.uniform(w, h, settings.nx, settings.ny)
     probes = probe_points(w, h, settings)
     probe_cells = np.array([grid.nearest_cell(*p) for p in probes.values()])
+    windows = [probe_window_cells(grid, c, settings.probe_window) for c in probe_cells]
     holds = np.bincount(cell_of_disks(packing.position, grid.x_faces, grid.y_faces),
                         minlength=grid.n)
-    if np.any(holds[probe_cells] == 0):
+    if any(holds[w].sum() == 0 for w in windows):
         raise ValueError(f"a probe cell of the {settings.nx} × {settings.ny} grid holds no disk "
                          "centre: the cells are smaller than the disks; use a coarser grid")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
@@ -127,7 +140,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     if abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
         raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
                          f"{settings.t_end} s")
-    heat = solve_heat(graph, area, sampler.cell, probe_cells, settings.heat_steps,
+    heat = solve_heat(graph, area, sampler.cell, windows, settings.heat_steps,
                       settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES), progress)
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
@@ -142,8 +155,11 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     direct = ConductivitySpec(provider="field", kxx=(k * maps.conductivity[..., 0]).tolist(),
                               kyy=(k * maps.conductivity[..., 1]).tolist(),
                               kxy=(k * maps.conductivity[..., 2]).tolist())
-    runs = {"without_ml": run_scene(fvm_scene(packing, maps, settings, probes, direct),
-                                    BASE_SCENE.parent, keep_arrays=True)}
+    cell_probes = {f"{name}#{k}": (float(grid.xc[c % grid.nx]), float(grid.yc[c // grid.nx]))
+                   for name, window in zip(probes, windows) for k, c in enumerate(window)}
+    runs = {"without_ml": run_scene(fvm_scene(packing, maps, settings, probes, direct,
+                                              cell_probes), BASE_SCENE.parent,
+                                    keep_arrays=True)}
     walls["fvm_without_ml"] = runs["without_ml"]["wall_time_s"]
     t0 = time.perf_counter()
     proc, url = start_service(model)
@@ -154,8 +170,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                                          settings.outside)
             card = client.model()
         ml = ConductivitySpec(provider="http", url=url, outside=settings.outside)
-        runs["with_ml"] = run_scene(fvm_scene(packing, maps, settings, probes, ml),
-                                    BASE_SCENE.parent, keep_arrays=True)
+        runs["with_ml"] = run_scene(fvm_scene(packing, maps, settings, probes, ml,
+                                              cell_probes), BASE_SCENE.parent,
+                                    keep_arrays=True)
         walls["fvm_with_ml"] = runs["with_ml"]["wall_time_s"]
     finally:
         stop_service(proc)
@@ -177,6 +194,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     result_runs, errors, errors_late, profile_rms = {}, {}, {}, {}
     for name, run in runs.items():
         arrays = run["arrays"]
+        arrays["probes"] = {p: np.mean([arrays["probes"][f"{p}#{k}"] for k in
+                                        range(len(windows[c]))], axis=0)
+                            for c, p in enumerate(probes)}
         at = np.rint(dem_times / settings.fvm_dt).astype(int)
         fvm_series = {"mean": arrays["mean"][at],
                       **{p: arrays["probes"][p][at] for p in probes}}
@@ -190,7 +210,10 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         profile_rms[name] = {
             p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
                 for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()}
-        result_runs[name] = {**_temperatures(run["mean_temperature_k"], run["probes_k"]),
+        at_out = {f"{t:g}": int(round(t / settings.fvm_dt)) for t in OUTPUT_TIMES}
+        probes_k = {p: {t: float(arrays["probes"][p][s]) for t, s in at_out.items()}
+                    for p in probes}
+        result_runs[name] = {**_temperatures(run["mean_temperature_k"], probes_k),
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "coupling": run["coupling"], "solver": run["solver"]}
         run["arrays"]["fields"] = fields
@@ -254,7 +277,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         },
         "grid": {"nx": settings.nx, "ny": settings.ny, "dt_s": settings.fvm_dt},
         "probes_m": {name: list(p) for name, p in probes.items()},
-        "probe_cells": {name: int(c) for name, c in zip(probes, probe_cells)},
+        "probe_cells": {name: [int(c) for c in w] for name, w in zip(probes, windows)},
         "dem": dem_summary,
         "fvm": result_runs,
         "errors_percent": errors,

@@ -1,0 +1,80 @@
+"""Validation scene, DEM heat on the frozen network: run time against error for the steps.
+
+The shipped 13 500-disk packing, bottom wall 100 K, 5000 s, BDF2. The reference is the
+staged default (``heat.DEFAULT_STEPS``) with every step 4 × finer. Errors: the largest
+|T − T_ref| over all disks at 500, 1000, 2000 and 5000 s, and over time (at the reference's
+whole seconds) for the mean and the probe cells A and B, in K.
+
+    python benchmarks/validation_heat_steps.py --write
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _tables import replace_section
+from grainheat.clients.fvm.grid import Grid
+from grainheat.clients.scenes.validation.heat import DEFAULT_STEPS, heated_graph, solve_heat
+from grainheat.clients.scenes.validation.packing import default_packing_path, load_packing
+from grainheat.clients.scenes.validation.sampling import CellSampler
+from grainheat.clients.scenes.validation.scene import (OUTPUT_TIMES, ValidationSettings,
+                                                       probe_points)
+
+ROOT = Path(__file__).resolve().parents[1]
+CANDIDATES = {
+    "staged (default)": DEFAULT_STEPS,
+    "uniform 1 s": ((5000.0, 1.0),),
+    "uniform 2 s": ((5000.0, 2.0),),
+    "uniform 5 s": ((5000.0, 5.0),),
+    "staged, 5 s after 400 s": DEFAULT_STEPS[:-1] + ((5000.0, 5.0),),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true")
+    args = parser.parse_args()
+    packing = load_packing(default_packing_path())
+    w, h = packing.spec.width, packing.spec.height
+    grid = Grid.uniform(w, h, 80, 16)
+    cells = np.array([grid.nearest_cell(*p) for p in
+                      probe_points(w, h, ValidationSettings()).values()])
+    area = np.pi * packing.radius**2
+    sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
+    graph = heated_graph(packing, packing.spec.material, 100.0)
+
+    def run(steps):
+        t0 = time.perf_counter()
+        heat = solve_heat(graph, area, sampler.cell, cells, steps, "bdf2", OUTPUT_TIMES)
+        return heat, time.perf_counter() - t0
+
+    reference, _ = run(tuple((until, dt / 4) for until, dt in DEFAULT_STEPS))
+    whole = np.abs(reference.times - np.rint(reference.times)) < 1e-9
+    lines = [f"{packing.n} disks, {len(graph.pairs)} contacts, 5000 s, BDF2; reference: the "
+             "staged steps 4 × finer.", "",
+             "| steps | steps taken | wall time (s) | max over disks (K) | mean over time (K) "
+             "| A over time (K) | B over time (K) |", "|---|---|---|---|---|---|---|"]
+    for name, steps in CANDIDATES.items():
+        heat, seconds = run(steps)
+        disks = max(np.abs(heat.snapshots[t] - reference.snapshots[t]).max()
+                    for t in OUTPUT_TIMES)
+        # compare at the candidate's own times that are whole seconds of the reference
+        times = heat.times[np.abs(heat.times - np.rint(heat.times)) < 1e-9]
+        ref_index = np.searchsorted(reference.times[whole], times)
+        own = np.searchsorted(heat.times, times)
+        errs = [np.abs(a[own] - b[whole][ref_index]).max() for a, b in
+                ((heat.mean, reference.mean), (heat.cells[:, 0], reference.cells[:, 0]),
+                 (heat.cells[:, 1], reference.cells[:, 1]))]
+        lines.append(f"| {name} | {len(heat.times) - 1} | {seconds:.2f} | {disks:.1e} | "
+                     + " | ".join(f"{e:.1e}" for e in errs) + " |")
+    body = "\n".join(lines)
+    print(body)
+    if args.write:
+        replace_section(ROOT / "BENCHMARKS.md", "validation-heat-steps", body)
+
+
+if __name__ == "__main__":
+    main()
