@@ -74,8 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if getattr(args, "json", False):
         print(json.dumps(result, default=_jsonable))
-    else:
-        print(format_human(result))
+    else:  # a command may register a summary of its own (``set_defaults(human=...)``)
+        print((getattr(args, "human", None) or format_human)(result))
     return 0
 
 

@@ -35,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write the report there: validation.md and figures/validation_*.png "
                         "(the shipped report: --out docs)")
     add_json_flag(p)
-    p.set_defaults(func=cmd_validate)
+    p.set_defaults(func=cmd_validate, human=summary_text)
 
 
 def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None):
@@ -133,6 +133,45 @@ def cmd_validate(args: argparse.Namespace) -> dict:
 
         result["files"] = write_report(Path(args.out), result, arrays, packing)
     return result
+
+
+def summary_text(r: dict) -> str:
+    """The human summary of a validation run (``--json`` prints everything)."""
+    p, sub, dem = r["packing"], r["subregions"], r["dem"]
+    times = ("500", "1000", "2000", "5000")
+    lines = [f"packing: {p['particles']} disks, {p['width_m']:.4f} m × {p['height_m']:.4f} m, "
+             f"mean porosity {p['porosity']:.4f}, relaxed: {p['converged']} ({p['file']})",
+             "sub-regions (bottom row, then top row):"]
+    for key, fmt in (("porosity", "{:6.3f}"), ("f", "{:+6.3f}"), ("kyy", "{:6.1f}")):
+        for row in (0, 1):
+            lines.append(f"  {key:8s} " + " ".join(fmt.format(v) for v in sub[key][row]))
+    lines.append(f"  outside the surrogate's validity region: {sub['outside_validity']} "
+                 f"({sub['outside_action']})")
+    lines.append("temperatures (K) at " + " / ".join(f"{t} s" for t in times) + ":")
+    for label, block in (("DEM", dem), ("FVM without ML", r["fvm"]["without_ml"]),
+                         ("FVM with ML", r["fvm"]["with_ml"])):
+        for what, series in (("mean", block["mean_temperature_k"]),
+                             ("A", block["probes_k"]["A"]), ("B", block["probes_k"]["B"])):
+            lines.append(f"  {label:15s} {what:4s} " + " ".join(f"{series[t]:7.3f}"
+                                                               for t in times))
+    lines.append("max over time |T_FVM − T_DEM| / 100 K (%):     A      B   mean")
+    for run, e in r["errors_percent"].items():
+        lines.append(f"  {run:42s} {e['A']:6.2f} {e['B']:6.2f} {e['mean']:6.2f}")
+    late = r["errors_percent_resolved"]
+    for run in ("without_ml", "with_ml"):
+        e = late[run]
+        lines.append(f"  {run + ', after ' + format(late['after_s'], '.1f') + ' s':42s} "
+                     f"{e['A']:6.2f} {e['B']:6.2f} {e['mean']:6.2f}")
+    w = r["wall_time_s"]
+    lines.append(f"wall time (s): DEM heat {w['dem_heat']:.2f}, FVM without ML "
+                 f"{w['fvm_without_ml']:.2f}, with ML {w['fvm_with_ml']:.2f} (service start "
+                 f"{w['service_start']:.2f}), total {w['total']:.1f}; explicit coupled DEM "
+                 f"(extrapolated) {dem['coupled_dem']['extrapolated_5000_s_heating_s']:.3g}")
+    if "files" in r:
+        lines.append(f"report: {r['files']['report']}")
+    else:
+        lines.append("the report with figures: grainheat validate --out docs; everything: --json")
+    return "\n".join(lines)
 
 
 def _relative(path: Path) -> str:
