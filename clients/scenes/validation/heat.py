@@ -200,9 +200,10 @@ def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph
 
 
 def coupled_step_time(packing: Packing, material: Material, steps: int = 400) -> dict:
-    """Wall time of the explicit *coupled* DEM (mechanics + pipe model every step, the
-    source's method) over a window of ``steps`` mechanical steps on this packing, and its
-    extrapolation to the 5000 s of heating at our critical-step-bound time step."""
+    """Wall time of the explicit *coupled* DEM (mechanics every step, the explicit pipe model
+    at its own stable step, as the source ran it) over a window of ``steps`` mechanical steps
+    on this packing, and its extrapolation to the 5000 s of heating at our mechanical step
+    (0.1 × critical)."""
     from grainheat.services.dem.driver import DemSimulation
     from grainheat.services.dem.params import RunSettings
     from grainheat.services.dem.state import Particles, Walls
@@ -212,7 +213,7 @@ def coupled_step_time(packing: Packing, material: Material, steps: int = 400) ->
                       fixed_temperature=(False, False, True, False))
     sim = DemSimulation(Particles.at_rest(packing.position, packing.radius, material.density),
                         walls, material, RunSettings(thermal=True, chunk_steps=steps))
-    sim.run(10)  # compile-free warm-up: the kernel is cached, this loads it and builds lists
+    sim.run(10)  # warm-up outside the timing: loads the compiled kernel, builds the lists
     t0 = time.perf_counter()
     sim.run(steps)
     per_step = (time.perf_counter() - t0) / steps
