@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 COMPOSE = Path(__file__).resolve().parents[2] / "docker" / "compose.yml"
-pytestmark = pytest.mark.skipif(shutil.which("docker-compose") is None,
+# CI (.ci/run) installs docker-compose: there a missing one is a failure; elsewhere a skip
+pytestmark = pytest.mark.skipif(shutil.which("docker-compose") is None
+                                and not os.environ.get("CI"),
                                 reason="docker-compose is not installed")
 
 

@@ -20,7 +20,6 @@ def running_server(*args, env=None, model=None):
 
 @pytest.fixture(scope="module")
 def server():
-    if not default_model_path().exists():
-        pytest.skip("no shipped model")
+    assert default_model_path().exists(), "the shipped model is missing: remake it (README)"
     with running_server("--max-items", "5000") as url:
         yield url

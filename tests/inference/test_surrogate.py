@@ -12,7 +12,11 @@ from grainheat.services.inference.surrogate import (OutsideValidityError, Surrog
 from grainheat.services.training.card import ModelFileError
 
 MODEL = default_model_path()
-pytestmark = pytest.mark.skipif(not MODEL.exists(), reason="no shipped model")
+
+
+def test_the_shipped_model_and_card_are_present():
+    """A missing shipped file is a failure, not a reason to skip the tests that need it."""
+    assert MODEL.is_file() and MODEL.with_name("surrogate.card.json").is_file()
 
 
 @pytest.fixture(scope="module")

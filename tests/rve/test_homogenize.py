@@ -139,10 +139,34 @@ def test_rotating_the_packing_rotates_the_tensors(rng, theta):
         assert hr.scalar_fabric == pytest.approx(-h.scalar_fabric, abs=1e-14)
 
 
-def test_fabric_trace_one_and_conductivity_symmetric_psd(rng):
+def test_fabric_and_conductivity_equal_a_per_contact_trigonometric_twin(rng):
+    """An independent loop over the contacts: angle θ = atan2 of the centre line, chord
+    2 r₁ sin α with cos α = (d² + r₁² − r₂²)/(2 d r₁) (law of cosines), weight chord·d, and
+    the hull area from scipy's ConvexHull.volume; F = mean of (cos²θ, sin²θ, sinθ cosθ) and
+    K̃ = Σ weight (…)/area must equal homogenize() to round-off."""
+    from scipy.spatial import ConvexHull
+
     for _ in range(5):
         x, r, pairs = _random_packing(rng)
         h = homogenize(x, r, FAR_WALLS, pairs)
-        assert np.trace(h.fabric) == pytest.approx(1.0, abs=1e-14)
-        assert h.conductivity == pytest.approx(h.conductivity.T, abs=0)
-        assert np.all(np.linalg.eigvalsh(h.conductivity) >= -1e-15)
+        members = np.unique(pairs)
+        area = ConvexHull(x[members]).volume
+        f_sum, k_sum = np.zeros(3), np.zeros(3)
+        for i, j in pairs:
+            dx, dy = x[j] - x[i]
+            d = math.hypot(dx, dy)
+            theta = math.atan2(dy, dx)
+            if d <= abs(r[i] - r[j]):
+                chord = 2 * min(r[i], r[j])
+            else:
+                alpha = math.acos((d * d + r[i] ** 2 - r[j] ** 2) / (2 * d * r[i]))
+                chord = 2 * r[i] * math.sin(alpha)
+            trig = np.array([math.cos(theta) ** 2, math.sin(theta) ** 2,
+                             math.sin(theta) * math.cos(theta)])
+            f_sum += trig
+            k_sum += chord * d * trig
+        f_ref, k_ref = f_sum / len(pairs), k_sum / area
+        assert [h.fabric[0, 0], h.fabric[1, 1], h.fabric[0, 1]] == pytest.approx(f_ref,
+                                                                                 abs=1e-14)
+        assert [h.conductivity[0, 0], h.conductivity[1, 1], h.conductivity[0, 1]] == \
+            pytest.approx(k_ref, rel=1e-11, abs=1e-15)
