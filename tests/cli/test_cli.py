@@ -65,5 +65,8 @@ def test_bed_map_scene_runs_through_the_real_service(tmp_path):
     ml = result["with_ml"]
     assert ml["coupling"]["provider"] == "http" and ml["coupling"]["cells_sent"] == 1280
     assert ml["coupling"]["queries"] == 1 and ml["solver"]["factorizations"] == 1
-    assert all(0 <= d < 5.0 for d in result["max_abs_difference_k"].values())
+    # K from the service vs the RVEs' own K: the card's validation RMSE is ~5 % of K̃; for
+    # diffusion |∂T/∂ln K| = |t ∂T/∂t| ≤ 100 K · max η e^{−η²}/√π = 100 K/√(2eπ) ≈ 24 K, so
+    # two RMSEs (10 %) bound the difference by 2.4 K (measured: 0.5–0.9 K)
+    assert all(0 <= d < 2.4 for d in result["max_abs_difference_k"].values())
     assert (tmp_path / "with_ml" / "series.csv").exists()

@@ -51,14 +51,24 @@ def test_rot90_augmentation_identities_on_every_row(filled):
 
 
 def test_export_formats_and_hash(filled, tmp_path):
+    """The files, read back from disk, hash to the dataset_sha256 the export reports (csv
+    floats are written with repr, so they round-trip exactly); the un-augmented file hashes
+    differently."""
+    import csv as csv_module
+
+    from grainheat.db.export import COLUMNS
+
     with Store(filled) as store:
         csv = export(store, tmp_path / "d.csv", "csv")
         npz = export(store, tmp_path / "d.npz", "npz")
         plain = export(store, tmp_path / "p.csv", "csv", augment="none")
-        h = dataset_hash(dataset(store))
     assert csv["rows"] == npz["rows"] == 6 and plain["rows"] == 3
-    assert csv["dataset_sha256"] == npz["dataset_sha256"] == h != plain["dataset_sha256"]
-    loaded = np.load(tmp_path / "d.npz")
-    assert loaded["kxx"].shape == (6,)
-    lines = (tmp_path / "d.csv").read_text().splitlines()
-    assert lines[0].startswith("key,rotation,porosity,f") and len(lines) == 7
+    loaded = dict(np.load(tmp_path / "d.npz"))
+    assert dataset_hash(loaded) == npz["dataset_sha256"]
+    with open(tmp_path / "d.csv", newline="") as fh:
+        rows = list(csv_module.DictReader(fh))
+    from_csv = {c: np.array([float(r[c]) for r in rows]) for c in COLUMNS}
+    from_csv["key"] = np.array([r["key"] for r in rows])
+    from_csv["rotation"] = np.array([int(r["rotation"]) for r in rows])
+    assert dataset_hash(from_csv) == csv["dataset_sha256"] == npz["dataset_sha256"]
+    assert plain["dataset_sha256"] != csv["dataset_sha256"]
