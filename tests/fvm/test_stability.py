@@ -8,7 +8,7 @@ import pytest
 
 from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.fvm.operators import BoundaryCondition as BC
-from grainheat.clients.fvm.solver import SCHEMES, TransientSolver
+from grainheat.clients.fvm.solver import SCHEMES, TransientSolver, solve_steady
 
 BCS = {"left": BC(), "right": BC("temperature", 20.0), "top": BC(),
        "bottom": BC("temperature", 100.0)}
@@ -64,21 +64,36 @@ def test_weak_cross_terms_are_flagged_but_stay_in_bounds():
     assert rec["probes"].min() >= 20.0 - 1e-9 and rec["probes"].max() <= 100.0 + 1e-9
 
 
-@pytest.mark.parametrize("anisotropy, undershoot", [(10.0, 0.007), (100.0, 0.84),
-                                                    (1000.0, 1.27)])
-def test_strong_anisotropy_off_axes_warns_and_undershoots(caplog, anisotropy, undershoot):
+CORNER = {"left": BC("temperature", 100.0), "right": BC("temperature", 0.0),
+          "top": BC("temperature", 0.0), "bottom": BC("temperature", 0.0)}
+
+
+@pytest.mark.parametrize("anisotropy", [10.0, 100.0, 1000.0])
+def test_strong_anisotropy_off_axes_warns_and_stays_finite(caplog, anisotropy):
     """Anisotropy at 45°, left side at 100 K, the others at 0 K, 16 × 16 cells: the solver
-    warns, and the nine-point scheme undershoots 0 K near the corners by the amount measured
-    here (K, 2 digits): the documented loss of the maximum principle."""
+    warns that the nine-point stencil is not monotone, and stays finite and below 100 K."""
     grid = Grid.uniform(1.0, 1.0, 16, 16)
-    bcs = {"left": BC("temperature", 100.0), "right": BC("temperature", 0.0),
-           "top": BC("temperature", 0.0), "bottom": BC("temperature", 0.0)}
     with caplog.at_level(logging.WARNING):
-        solver = TransientSolver(grid, 2e5, _rotated(anisotropy, 1.0, math.pi / 4), bcs, 0.0,
+        solver = TransientSolver(grid, 2e5, _rotated(anisotropy, 1.0, math.pi / 4), CORNER, 0.0,
                                  1e4)
     assert not solver.operator.monotone and solver.operator.wrong_sign_cells.size > 0
     assert any("non-monotone" in r.message for r in caplog.records)
     rec = solver.march(50, range(grid.n))  # SuperLU: the matrix is not diagonally dominant
     assert np.all(np.isfinite(rec["probes"]))
-    assert rec["probes"].min() == pytest.approx(-undershoot, rel=0.05)
     assert rec["probes"].max() <= 100.0
+
+
+@pytest.mark.parametrize("anisotropy", [10.0, 100.0])
+def test_the_undershoot_vanishes_under_refinement(anisotropy):
+    """The continuous problem obeys the maximum principle (T ≥ 0 K here); a consistent scheme
+    converges to it, so the discrete undershoot below 0 K must shrink as the grid is refined:
+    at every halving of h, and by more than 100× from 16² to 128² cells (steady state; at
+    anisotropy 100 the first halving is still pre-asymptotic, so no fixed rate per step)."""
+    undershoot = []
+    for n in (16, 32, 64, 128):
+        grid = Grid.uniform(1.0, 1.0, n, n)
+        t = solve_steady(grid, _rotated(anisotropy, 1.0, math.pi / 4), CORNER)
+        undershoot.append(max(-t.min(), 0.0))
+    assert undershoot[0] > 0  # the coarse grid does undershoot
+    assert all(b < a for a, b in zip(undershoot, undershoot[1:]))
+    assert undershoot[-1] < undershoot[0] / 100
