@@ -112,3 +112,58 @@ def test_disk_bounces_off_each_wall(wall, tol):
                                                                 rel=tol["contact_time"])
     assert sim.particles.velocity[0] == pytest.approx(0.2 * e, rel=tol["leapfrog_energy"],
                                                       abs=1e-12)
+
+
+@pytest.mark.parametrize("wall", range(4))
+def test_disk_sliding_on_a_frictional_wall(wall):
+    """A disk pressed into wall w (overlap δ) and sliding along it at 0.5 m/s: once the
+    tangential spring has loaded, the wall's tangential force is the Coulomb cap
+    |f_t| = μ_w f_n (Eq. 6 with the wall's coefficient), it opposes the slip, and its torque
+    about the centre is the lever (r − δ) times f_t. The normal load is held by a tiny step
+    (δ changes by ~1e-9 m over the window)."""
+    mu_w, delta = 0.3, 1e-5
+    e = np.array(INWARD_NORMALS[wall])
+    t = np.array([-e[1], e[0]])  # the wall's tangent
+    walls = Walls.box(-0.1, 0.1, -0.1, 0.1)
+    material = Material(damping=0.0, wall_friction=mu_w)
+    sim = simulation([-e * (0.1 - R + delta)], [R], velocity=[0.5 * t], walls=walls,
+                     material=material, time_step=1e-8, chunk_steps=1)
+    sim.run(300)  # the spring loads by s_t · v · dt = 1.2e-4 N per step, the cap is ~0.4 N
+    f = sim.force[0]
+    f_n, f_t = f @ e, f @ t
+    overlap = R - (0.1 - abs(sim.particles.position[0] @ e))
+    assert f_n == pytest.approx(2 * E * R * overlap, rel=1e-9)
+    assert abs(f_t) == pytest.approx(mu_w * f_n, rel=1e-9)
+    assert f_t < 0  # against the slip
+    lever = R - overlap
+    assert abs(sim.torque[0]) == pytest.approx(lever * abs(f_t), rel=1e-9)
+
+
+def test_frictionless_walls_exert_no_tangential_force():
+    walls = Walls.box(-0.1, 0.1, -0.1, 0.1)
+    sim = simulation([[0.0, -(0.1 - R + 1e-5)]], [R], velocity=[[0.5, 0.0]], walls=walls,
+                     time_step=1e-8)
+    sim.run(300)
+    assert sim.force[0, 0] == 0.0 and sim.torque[0] == 0.0
+
+
+@pytest.mark.parametrize("damp_rotation", [True, False])
+def test_torque_damping_follows_the_setting(damp_rotation):
+    """A spinning disk on a frictional wall: its spin changes by dt·M/I with the undamped wall
+    torque M when the setting is off, and by dt·(M − μ|M| sign ω)/I when on (Eq. 9's damping
+    applied to the torque)."""
+    mu, mu_w = 0.1, 0.3
+    walls = Walls.box(-0.1, 0.1, -0.1, 0.1)
+    material = Material(damping=mu, wall_friction=mu_w)
+    sim = simulation([[0.0, -(0.1 - R + 1e-5)]], [R], spin=[50.0], walls=walls,
+                     material=material, time_step=1e-8, chunk_steps=1,
+                     damp_rotation=damp_rotation)
+    sim.run(100)
+    inertia = sim.particles.inertia[0]
+    before = sim.particles.spin[0]
+    sim.run(1)
+    torque = sim.torque[0]  # the undamped contact torque of that step
+    assert torque != 0.0
+    expected = torque - (mu * abs(torque) * np.sign(before) if damp_rotation else 0.0)
+    assert (sim.particles.spin[0] - before) * inertia / sim.dt == pytest.approx(expected,
+                                                                                rel=1e-9)
