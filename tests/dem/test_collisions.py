@@ -132,11 +132,13 @@ def test_disk_sliding_on_a_frictional_wall(wall):
     f = sim.force[0]
     f_n, f_t = f @ e, f @ t
     overlap = R - (0.1 - abs(sim.particles.position[0] @ e))
-    assert f_n == pytest.approx(2 * E * R * overlap, rel=1e-9)
+    # the force was computed at the start of the last step: δ has moved by v_n dt since
+    # (~1e-6 of δ here), hence 1e-5
+    assert f_n == pytest.approx(2 * E * R * overlap, rel=1e-5)
     assert abs(f_t) == pytest.approx(mu_w * f_n, rel=1e-9)
     assert f_t < 0  # against the slip
     lever = R - overlap
-    assert abs(sim.torque[0]) == pytest.approx(lever * abs(f_t), rel=1e-9)
+    assert abs(sim.torque[0]) == pytest.approx(lever * abs(f_t), rel=1e-5)
 
 
 def test_frictionless_walls_exert_no_tangential_force():
