@@ -116,7 +116,7 @@ def test_disk_bounces_off_each_wall(wall, tol):
 
 @pytest.mark.parametrize("wall", range(4))
 def test_disk_sliding_on_a_frictional_wall(wall):
-    """A disk pressed into wall w (overlap δ) and sliding along it at 0.5 m/s: once the
+    """A disk pressed into wall w (overlap δ) and sliding along it at 5 m/s: once the
     tangential spring has loaded, the wall's tangential force is the Coulomb cap
     |f_t| = μ_w f_n (Eq. 6 with the wall's coefficient), it opposes the slip, and its torque
     about the centre is the lever (r − δ) times f_t. The normal load is held by a tiny step
@@ -126,9 +126,9 @@ def test_disk_sliding_on_a_frictional_wall(wall):
     t = np.array([-e[1], e[0]])  # the wall's tangent
     walls = Walls.box(-0.1, 0.1, -0.1, 0.1)
     material = Material(damping=0.0, wall_friction=mu_w)
-    sim = simulation([-e * (0.1 - R + delta)], [R], velocity=[0.5 * t], walls=walls,
+    sim = simulation([-e * (0.1 - R + delta)], [R], velocity=[5.0 * t], walls=walls,
                      material=material, time_step=1e-8, chunk_steps=1)
-    sim.run(300)  # the spring loads by s_t · v · dt = 1.2e-4 N per step, the cap is ~0.4 N
+    sim.run(200)  # the spring loads by s_t · v · dt = 0.24 N per step, the cap is 18 N
     f = sim.force[0]
     f_n, f_t = f @ e, f @ t
     overlap = R - (0.1 - abs(sim.particles.position[0] @ e))
