@@ -68,6 +68,7 @@ def test_file_round_trip_and_damaged_files_are_refused(tmp_path):
     assert not list(tmp_path.glob("*.partial"))
     q = load_packing(path)
     assert np.array_equal(q.position, p.position) and np.array_equal(q.pairs, p.pairs)
+    assert np.array_equal(q.radius, p.radius) and np.array_equal(q.walls, p.walls)
     assert q.spec == p.spec and q.provenance["command"] == "grainheat validate --regenerate"
     assert len(contact_pairs(q.position, q.radius, q.pairs)) == len(q.pairs)
     with h5py.File(path, "a") as f:  # move one disk far away: its contacts no longer overlap
