@@ -2,8 +2,10 @@
 
 Each mutant is one small edit (a factor, a sign, a swapped field, a dropped term) in one
 module. The runner applies it, runs the tests that guard that module, and restores the file
-byte for byte with its modification time, so numba's cache of the real code stays valid
-(mutants compile into a throw-away cache). A mutant is *killed* when those tests fail.
+byte for byte with its modification time, so numba's cache of the real code stays valid.
+Every mutant compiles into a fresh throw-away cache: numba keys a cached kernel on its own
+file only, so a kernel that inlines a mutated function from another module (contact_laws
+into forces) would otherwise be reused stale. A mutant is *killed* when those tests fail.
 
     python benchmarks/mutants.py --write          # the kill table into BENCHMARKS.md (~10 min)
     python benchmarks/mutants.py --only fvm       # the mutants of one area
@@ -129,6 +131,9 @@ MUTANTS = [
     Mutant("surrogate", "services/inference/surrogate.py",
            "points = self.region.project(points)", "points = points",
            ("tests/inference/test_surrogate.py",), "clamp does not clamp"),
+    Mutant("surrogate", "services/training/train.py", "    model.load_state_dict(best_state)\n",
+           "", ("tests/training/test_early_stopping.py",),
+           "early stop keeps the last weights, not the best"),
     # ---- FVM operators and solver (clients/fvm)
     Mutant("fvm", "clients/fvm/operators.py",
            "g_n = area / (hp / (2 * kyy[:-1, :].ravel()) + he / (2 * kyy[1:, :].ravel()))",
@@ -201,6 +206,10 @@ def run_mutant(m: Mutant, cache: str) -> tuple[bool, float, str]:
 
 
 def main() -> None:
+    import signal
+
+    # a SIGTERM must still run the restore in run_mutant's ``finally``
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true")
     parser.add_argument("--only", default=None, help="one area: " + ", ".join(
@@ -208,12 +217,12 @@ def main() -> None:
     args = parser.parse_args()
     chosen = [m for m in MUTANTS if args.only in (None, m.area)]
     rows = []
-    with tempfile.TemporaryDirectory() as cache:
-        for k, m in enumerate(chosen, 1):
+    for k, m in enumerate(chosen, 1):
+        with tempfile.TemporaryDirectory() as cache:
             killed, seconds, last = run_mutant(m, cache)
-            rows.append((m, killed, seconds))
-            print(f"[{k}/{len(chosen)}] {'killed ' if killed else 'SURVIVED'} {m.file}: {m.what} "
-                  f"({seconds:.0f} s; {last})", flush=True)
+        rows.append((m, killed, seconds))
+        print(f"[{k}/{len(chosen)}] {'killed ' if killed else 'SURVIVED'} {m.file}: {m.what} "
+              f"({seconds:.0f} s; {last})", flush=True)
     killed = sum(r[1] for r in rows)
     lines = [f"{killed} of {len(rows)} mutants killed "
              f"({100 * killed / max(len(rows), 1):.0f} %).", "",
