@@ -66,6 +66,20 @@ def test_frozen_network_agrees_with_the_explicit_pipe_model(packing, graph):
     assert check["mean_temperature_k"] > 10.0  # the window is long enough to heat the box
 
 
+def test_a_disk_touching_only_the_heated_wall_is_active_and_a_rattler_is_not():
+    """Disks 0–1 touch each other, disk 2 touches only the heated bottom wall, disk 3 nothing."""
+    from grainheat.services.dem.thermal import contact_graph
+
+    r = np.full(4, 0.005)
+    x = np.array([[0.02, 0.03], [0.0295, 0.03], [0.05, 0.0049], [0.08, 0.03]])
+    walls = np.array([0.0, 0.1, 0.0, 0.1])
+    g = contact_graph(x, r, np.ones(4), walls, np.array([0, 0, 100.0, 0]),
+                      np.array([False, False, True, False]), 100.0, 100.0,
+                      np.column_stack(np.triu_indices(4, 1)))
+    assert g.pairs.tolist() == [[0, 1]] and g.wall_links[:, 0].tolist() == [2]
+    assert active_disks(g).tolist() == [True, True, True, False]
+
+
 def test_disks_without_contact_are_left_out(graph):
     active = active_disks(graph)
     touched = np.zeros(graph.n, bool)

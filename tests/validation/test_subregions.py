@@ -112,6 +112,22 @@ def test_rotating_the_packing_by_90_degrees_rotates_the_maps(rng):
     assert rot(m.scalar_fabric) == pytest.approx(-mr.scalar_fabric, rel=1e-12, abs=1e-15)
 
 
+def test_rectangles_are_half_open():
+    """A contact whose point lies exactly on an edge belongs to the rectangle above (or to the
+    right of) it, and to none when that edge is the box's top (or right) side."""
+    r = np.array([0.5, 0.5])
+    x = np.array([[0.5, 0.5], [0.5, 1.25]])  # equal disks: the contact point is at y = 0.875
+    pairs = np.array([[0, 1]])
+    below = homogenize_subregions(x, r, pairs, (0.0, 1.0, 0.0, 0.875), 1, 1)
+    above = homogenize_subregions(x, r, pairs, (0.0, 1.0, 0.875, 2.0), 1, 1)
+    split = homogenize_subregions(x, r, pairs, (0.0, 1.0, 0.0, 1.75), 2, 1)
+    assert below.contacts.tolist() == [[0]] and above.contacts.tolist() == [[1]]
+    assert split.contacts.tolist() == [[0], [1]]
+    xs = x[:, ::-1]  # the same across a vertical edge at x = 0.875
+    right = homogenize_subregions(xs, r, pairs, (0.0, 0.875, 0.0, 1.0), 1, 1)
+    assert right.contacts.tolist() == [[0]]
+
+
 def test_contact_point_is_the_centre_of_the_chord():
     x = np.array([[0.0, 0.0], [0.012, 0.0]])
     r = np.array([0.008, 0.006])
