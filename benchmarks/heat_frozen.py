@@ -1,6 +1,6 @@
 """Frozen-network heat: run time against error for the time step and scheme.
 
-13 500-disk lattice packing (``services.dem.bench.heated_lattice``) in the docs/method.md §6 box,
+13 500-disk lattice packing (``services.rve.bench.heated_lattice``) in the docs/method.md §6 box,
 bottom wall 100 K, 5000 s. The reference is BDF2 at dt = 0.25 s; the error is the largest
 |T − T_ref| over all disks at t = 500, 1000, 2000 and 5000 s.
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from _tables import replace_section
-from grainheat.services.dem.bench import heated_lattice
+from grainheat.services.rve.bench import heated_lattice
 from grainheat.services.dem.thermal import FrozenNetwork
 
 ROOT = Path(__file__).resolve().parents[1]

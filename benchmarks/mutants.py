@@ -106,7 +106,7 @@ MUTANTS = [
     Mutant("storage", "db/store.py", '"f": s["f"], "kxx": s["conductivity_dimensionless"]["xx"],',
            '"f": s["f"], "kxx": s["conductivity_dimensionless"]["yy"],',
            ("tests/db/test_stored_values.py",), "stored K̃xx is K̃yy"),
-    Mutant("storage", "db/h5.py", "with h5py.File(partial, \"w\") as f:",
+    Mutant("storage", "services/rve/h5.py", "with h5py.File(partial, \"w\") as f:",
            "partial = path\n    with h5py.File(partial, \"w\") as f:",
            ("tests/db/test_stored_values.py",), "HDF5 written in place, not atomically"),
     Mutant("storage", "db/export.py", '"fyy": base["fxx"], "fxy": -base["fxy"], "kxx": base["kyy"], '

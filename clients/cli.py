@@ -11,11 +11,13 @@ import logging
 import sys
 from typing import Callable
 
+from grainheat.services.cli_common import add_json_flag  # noqa: F401  (re-exported)
+
 Command = Callable[[argparse.Namespace], dict]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from grainheat.services.dem import cli as dem_cli
+    from grainheat.clients.api import cli as api_cli
     from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.clients.scenes import bed_map, uniform_bed
     from grainheat.clients.scenes.validation import cli as validation_cli
@@ -31,7 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logs on stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     rve_cli.register(sub)
-    bench = dem_cli.register(sub)
+    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(
+        dest="bench_command", required=True, metavar="BENCH")
+    rve_cli.register_bench(bench)
     fvm_cli.register(sub, bench)
     bed_map.register(uniform_bed.register(sub))
     validation_cli.register(sub)
@@ -39,13 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     db_cli.register(sub)
     training_cli.register(sub)
     inference_cli.register(sub)
-    inference_cli.register_bench(bench)
+    api_cli.register_bench(bench)
     return parser
-
-
-def add_json_flag(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object on stdout and nothing else")
 
 
 def main(argv: list[str] | None = None) -> int:

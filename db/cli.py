@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     db = sub.add_parser("db", help="the microscale database").add_subparsers(
         dest="db_command", required=True, metavar="DB_COMMAND")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     fvm = sub.add_parser("fvm", help="macroscale finite volumes").add_subparsers(
         dest="fvm_command", required=True, metavar="FVM_COMMAND")

@@ -21,7 +21,7 @@ COLUMNS, ROWS = 10, 2
 
 
 def register(scene_sub: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     p = scene_sub.add_parser("bed-map", help="a 10 × 2 sub-region bed from the database, FVM "
                                              "with direct K and with K from the service")

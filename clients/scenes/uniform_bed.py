@@ -18,7 +18,7 @@ BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
 
 def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     """Add ``grainheat scene`` and its uniform-bed scene; returns the scene group."""
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     scene = sub.add_parser("scene", help="runnable multiscale scenes").add_subparsers(
         dest="scene_command", required=True, metavar="SCENE")
@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
 def cmd_uniform_bed(args: argparse.Namespace) -> dict:
     from grainheat.clients.fvm.scene import (ConductivitySpec, MicrostructureSpec, load_scene,
                                              run_scene)
-    from grainheat.services.rve.cli import run_with_bar, write_files
+    from grainheat.services.rve.runner import run_with_bar, write_files
 
     t0 = time.perf_counter()
     rve = run_with_bar(args)

@@ -18,19 +18,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_serve)
 
 
-def register_bench(bench: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
-
-    b = bench.add_parser("serve", help="the service on loopback: round trips and throughput "
-                                       "against in-process evaluation")
-    b.add_argument("--repeats", type=int, default=200)
-    b.add_argument("--seconds", type=float, default=5.0, help="concurrent-load duration")
-    add_json_flag(b)
-    b.set_defaults(func=lambda args: __import__(
-        "grainheat.services.inference.bench", fromlist=["run_serve_benchmark"]
-    ).run_serve_benchmark(args.repeats, args.seconds))
-
-
 def choose_model(model: Path | None, db: Path | None) -> Path:
     if model is not None:
         return model

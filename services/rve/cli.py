@@ -4,10 +4,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .runner import run_with_bar, write_files
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     p = sub.add_parser("rve", help="make one RVE: place, compress to a hull porosity, relax, "
                                    "homogenize (η, F, f, K̃)")
@@ -37,60 +38,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.set_defaults(func=cmd_representativeness)
 
 
-def make_spec(**values):
-    """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError`."""
-    from pydantic import ValidationError
-
-    from ..dem.params import ParameterError, describe_validation_error
-    from .protocol import RveSpec
-
-    try:
-        return RveSpec(**values)
-    except ValidationError as err:
-        raise ParameterError(describe_validation_error(RveSpec, err)) from None
-
-
-class PhaseBar:
-    """tqdm bar of steps with the phase and the porosity now / target."""
-
-    def __init__(self, target: float, desc: str = "rve"):
-        from tqdm import tqdm
-
-        self.target = target
-        self.bar = tqdm(desc=desc, unit="step", unit_scale=True, leave=False)
-
-    def __call__(self, phase: str, steps: int, eta: float | None) -> None:
-        now = "not armed" if eta is None else f"{eta:.4f}"
-        self.bar.set_postfix_str(f"{phase}, η {now} → {self.target:.4f}", refresh=False)
-        self.bar.update(steps)
-
-    def close(self) -> None:
-        self.bar.close()
-
-
-def run_with_bar(args: argparse.Namespace):
-    """The RVE of ``--particles --porosity --ratio --seed``, with the phase progress bar."""
-    from .protocol import run_rve
-
-    spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
-                     seed=args.seed)
-    bar = PhaseBar(spec.porosity)
-    try:
-        return run_rve(spec, progress=bar)
-    finally:
-        bar.close()
-
-
-def write_files(result, out: Path) -> dict:
-    """``out/rve.h5`` (final packing, contacts) and ``out/rve.png`` (Fig. 4)."""
-    from grainheat.db.h5 import save_rve
-
-    from .figures import plot_rve
-
-    return {"packing": str(save_rve(out / "rve.h5", result)),
-            "figure": str(plot_rve(result, out / "rve.png"))}
-
-
 def cmd_rve(args: argparse.Namespace) -> dict:
     result = run_with_bar(args)
     summary = result.summary()
@@ -107,3 +54,42 @@ def cmd_representativeness(args: argparse.Namespace) -> dict:
         raise ValueError("need every --particles >= 10 and --seeds >= 1")
     return representativeness(args.particles, args.seeds, args.porosity, args.out,
                               workers=args.workers, settings=ProtocolSettings())
+
+
+def register_bench(bench: argparse._SubParsersAction) -> None:
+    """``grainheat bench dem`` and ``grainheat bench heat`` (the engine on RVE scenes)."""
+    from grainheat.services.cli_common import add_json_flag
+
+    b = bench.add_parser("dem", help="500-disk compression throughput, one core")
+    b.add_argument("--steps", type=int, default=None,
+                   help="steps to run (default: to box porosity 0.16, 445 815 steps)")
+    b.add_argument("--packing", default=None,
+                   help="x y r CSV (m) to use instead of the generated layout, e.g. the "
+                        "anchor's packing.csv")
+    add_json_flag(b)
+    b.set_defaults(func=cmd_bench_dem)
+    h = bench.add_parser("heat", help="frozen-network heat on a 13 500-disk packing")
+    h.add_argument("--particles", type=int, default=13500)
+    h.add_argument("--t-end", type=float, default=5000.0, help="heating time, s")
+    h.add_argument("--dt", type=float, default=2.0,
+                   help="frozen-network BDF2 step, s (default 2; BENCHMARKS.md has error vs dt)")
+    h.add_argument("--explicit-window", type=float, default=100.0,
+                   help="seconds also integrated explicitly to compare (default 100)")
+    add_json_flag(h)
+    h.set_defaults(func=cmd_bench_heat)
+
+
+def cmd_bench_dem(args: argparse.Namespace) -> dict:
+    import numpy as np
+
+    from .bench import run_dem_benchmark
+
+    packing = np.loadtxt(args.packing) if args.packing else None
+    return run_dem_benchmark(steps=args.steps, packing=packing)
+
+
+def cmd_bench_heat(args: argparse.Namespace) -> dict:
+    from .bench import run_heat_benchmark
+
+    return run_heat_benchmark(n=args.particles, t_end=args.t_end, dt=args.dt,
+                              explicit_window=args.explicit_window)

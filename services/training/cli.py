@@ -6,7 +6,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     p = sub.add_parser("train", help="fit the (η, f) → (K̃xx, K̃yy) network, export ONNX + card")
     p.add_argument("--db", type=Path, default=None)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.clients.cli import add_json_flag
+    from grainheat.services.cli_common import add_json_flag
 
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")

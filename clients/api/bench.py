@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from .launch import free_port, start_service, stop_service
+from grainheat.services.inference.launch import free_port, start_service, stop_service
 
 
 def _percentile(values, q):
@@ -24,9 +24,9 @@ def _percentile(values, q):
 
 
 def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int = 4) -> dict:
-    from grainheat.clients.api.client import ConductivityClient
+    from grainheat.services.inference.surrogate import Surrogate, default_model_path
 
-    from .surrogate import Surrogate, default_model_path
+    from .client import ConductivityClient
 
     model = Surrogate(default_model_path())
     proc, url = start_service(default_model_path())

@@ -1,7 +1,7 @@
 """Throughput of the DEM engine on the 500-disk wall-compression scene (``grainheat bench dem``).
 
-The scene is docs/method.md §3 steps 1–2 with §1's material: the anchor recipe of
-``shared/anchors/dem`` (500 disks, U[3, 7] mm, box porosity 0.575, walls at 5 mm/s each,
+The scene is docs/method.md §3 steps 1–2 with §1's material: the recipe of the DEM peer
+baseline (LAMMPS; 500 disks, U[3, 7] mm, box porosity 0.575, walls at 5 mm/s each,
 dt = 2·10⁻⁵ s, run to box porosity 0.16 unless a step count is given).
 
 Phase shares: the kernel runs whole chunks compiled, so the split is sampled. At ``samples``
@@ -16,10 +16,10 @@ import time
 import numpy as np
 from numba import njit
 
-from ..rve.compression import compression_scene, steps_to_box_porosity
-from .forces import accumulate_pair_forces
-from .neighbors import build_verlet_list
-from .params import RunSettings
+from .compression import compression_scene, steps_to_box_porosity
+from ..dem.forces import accumulate_pair_forces
+from ..dem.neighbors import build_verlet_list
+from ..dem.params import RunSettings
 
 ANCHOR_DT = 2e-5
 ANCHOR_END_POROSITY = 0.16
@@ -124,9 +124,9 @@ def lattice_packing(n: int, width: float, height: float, seed: int = 0) -> np.nd
 def heated_lattice(n: int = 13500):
     """:func:`lattice_packing` in the docs/method.md §6 box (2.5384 × 0.5077 m), bottom wall at
     100 K, the others insulated, docs/method.md §1 material: a static DEM state for heat benchmarks."""
-    from .driver import DemSimulation
-    from .params import Material
-    from .state import Particles, Walls
+    from ..dem.driver import DemSimulation
+    from ..dem.params import Material
+    from ..dem.state import Particles, Walls
 
     width, height = 2.5384, 0.5077
     packing = lattice_packing(n, width, height)
@@ -146,7 +146,7 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     model (forward Euler at half its stable step) runs ``explicit_window`` s, and both
     are compared at the window's end.
     """
-    from .thermal import (FrozenNetwork, conductance_sums, explicit_stable_step,
+    from ..dem.thermal import (FrozenNetwork, conductance_sums, explicit_stable_step,
                           integrate_explicit_heat)
 
     sim = heated_lattice(n)

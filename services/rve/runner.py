@@ -1,0 +1,58 @@
+"""One RVE as a command runs it: a validated spec, a progress bar, and its files (used by
+``grainheat rve`` and by the scenes that make an RVE)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def make_spec(**values):
+    """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError`."""
+    from pydantic import ValidationError
+
+    from ..dem.params import ParameterError, describe_validation_error
+    from .protocol import RveSpec
+
+    try:
+        return RveSpec(**values)
+    except ValidationError as err:
+        raise ParameterError(describe_validation_error(RveSpec, err)) from None
+
+
+class PhaseBar:
+    """tqdm bar of steps with the phase and the porosity now / target."""
+
+    def __init__(self, target: float, desc: str = "rve"):
+        from tqdm import tqdm
+
+        self.target = target
+        self.bar = tqdm(desc=desc, unit="step", unit_scale=True, leave=False)
+
+    def __call__(self, phase: str, steps: int, eta: float | None) -> None:
+        now = "not armed" if eta is None else f"{eta:.4f}"
+        self.bar.set_postfix_str(f"{phase}, η {now} → {self.target:.4f}", refresh=False)
+        self.bar.update(steps)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def run_with_bar(args):
+    """The RVE of ``args.particles, .porosity, .ratio, .seed``, with the phase progress bar."""
+    from .protocol import run_rve
+
+    spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
+                     seed=args.seed)
+    bar = PhaseBar(spec.porosity)
+    try:
+        return run_rve(spec, progress=bar)
+    finally:
+        bar.close()
+
+
+def write_files(result, out: Path) -> dict:
+    """``out/rve.h5`` (final packing, contacts) and ``out/rve.png`` (Fig. 4)."""
+    from .figures import plot_rve
+    from .h5 import save_rve
+
+    return {"packing": str(save_rve(out / "rve.h5", result)),
+            "figure": str(plot_rve(result, out / "rve.png"))}
