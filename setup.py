@@ -8,5 +8,11 @@ for top in TOP_LEVEL:
         dotted = f"{top}.{sub}" if sub else top
         package_dir[f"grainheat.{dotted}"] = dotted.replace(".", "/")
 
-setup(packages=sorted(package_dir), package_dir=package_dir,
-      package_data={"grainheat.db": ["*.sql", "data/*"], "grainheat.clients": ["scenes/*.toml"]})
+# shipped data: the database and its HDF5 arrays (a folder below data/), the model and its
+# card, the validation packing; the scene files (tests/test_wheel.py checks the wheel has all)
+DATA = {"grainheat.db": ["data/*.sqlite", "data/*.onnx", "data/*.json", "data/*.h5",
+                         "data/grainheat.arrays/*.h5"],
+        "grainheat.clients": ["scenes/*.toml"]}
+
+setup(packages=sorted(package_dir), package_dir=package_dir, package_data=DATA,
+      exclude_package_data={"grainheat.db": ["data/*.sqlite-wal", "data/*.sqlite-shm"]})

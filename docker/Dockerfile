@@ -8,7 +8,7 @@ COPY pyproject.toml setup.py README.md ./
 COPY services ./services
 COPY clients ./clients
 COPY db ./db
-RUN pip install --no-cache-dir . && useradd --create-home grainheat
+RUN pip install --no-cache-dir ".[serve,plots,cluster]" && useradd --create-home grainheat
 USER grainheat
 ENV GRAINHEAT_DB=/data/grainheat.sqlite
 VOLUME ["/data"]
@@ -17,5 +17,5 @@ ENTRYPOINT ["grainheat"]
 FROM runtime AS training
 USER root
 RUN pip install --no-cache-dir --index-url https://download.pytorch.org/whl/cpu torch==2.13.0 \
-    && pip install --no-cache-dir "onnxscript>=0.3"
+    && pip install --no-cache-dir "onnxscript>=0.3" "onnx>=1.16"
 USER grainheat
