@@ -11,6 +11,7 @@ import tempfile
 from pathlib import Path
 
 from _tables import replace_section
+
 from grainheat.db.store import Store
 from grainheat.services.worker.campaign import Campaign
 from grainheat.services.worker.coordinator import run_campaign

@@ -4,7 +4,8 @@ Runs ``grainheat bench dem --packing <anchor packing.csv> --json`` and LAMMPS
 (``lmp -in in.compress2d -var nsteps -1``, one rank) alternately, ``--repeats`` times each,
 and prints (and with ``--write`` puts into BENCHMARKS.md) the medians and their ratio.
 
-    python benchmarks/dem_throughput.py --anchors DIR --repeats 3 --write   # DIR: the peer-baseline scene (packing.csv, lammps/)
+    # DIR: the LAMMPS peer-baseline scene (packing.csv, lammps/)
+    python benchmarks/dem_throughput.py --anchors DIR --repeats 3 --write
 """
 from __future__ import annotations
 

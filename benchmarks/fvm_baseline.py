@@ -80,13 +80,15 @@ def main() -> None:
     print(json.dumps(res, indent=1))
     if args.write:
         rows = ["| code | whole process (median) | per step |", "|---|---|---|",
-                f"| grainheat `fvm run` (banded implicit Euler, numba) | {res['grainheat_process_s']:.2f} s"
+                "| grainheat `fvm run` (banded implicit Euler, numba) | "
+                 f"{res['grainheat_process_s']:.2f} s"
                 f" | {res['grainheat_per_step_s'] * 1e6:.0f} µs |"]
         if foam:
             rows.append(f"| OpenFOAM v1912 laplacianFoam (PCG 1e-6) | "
                         f"{res['laplacianfoam_process_s']:.2f} s | "
                         f"{res['laplacianfoam_per_step_s'] * 1e6:.0f} µs |")
-            rows.append(f"\n**grainheat / laplacianFoam: whole process {res['process_ratio']:.2f}×, "
+            ratio = res["process_ratio"]
+            rows.append(f"\n**grainheat / laplacianFoam: whole process {ratio:.2f}×, "
                         f"per step {res['per_step_ratio']:.2f}×** (medians of {args.repeats} "
                         "alternating runs; < 1 means grainheat is faster)")
         replace_section(ROOT / "BENCHMARKS.md", "fvm-baseline", "\n".join(rows))

@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _tables import replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,7 +62,8 @@ def slab_tables() -> tuple[list, list]:
         t0 = time.perf_counter()
         s.march(int(round(2000.0 / dt)))
         seconds = time.perf_counter() - t0
-        return float(np.max(np.abs(s.temperature - slab_temperature(grid.yc, 2000.0, 0.5077, 26.0 / 230550.0)))), seconds
+        exact = slab_temperature(grid.yc, 2000.0, 0.5077, 26.0 / 230550.0)
+        return float(np.max(np.abs(s.temperature - exact))), seconds
 
     run(8, 100.0, "euler")  # load the compiled kernels outside the timings
     space = [{"ny": ny, "dt_s": 0.5, "scheme": "bdf2", **dict(zip(("error_k", "time_s"),

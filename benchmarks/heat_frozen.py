@@ -14,10 +14,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _tables import replace_section
-from grainheat.services.rve.bench import heated_lattice
+
 from grainheat.services.dem.thermal import FrozenNetwork
+from grainheat.services.rve.bench import heated_lattice
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMES = [500.0, 1000.0, 2000.0, 5000.0]

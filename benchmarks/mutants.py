@@ -39,7 +39,8 @@ class Mutant:
 DEM = ("tests/dem",)
 MUTANTS = [
     # ---- DEM kernels (services/dem)
-    Mutant("dem", "services/dem/contact_laws.py", "return 2.0 * young_modulus * r1 * r2 / (r1 + r2)",
+    Mutant("dem", "services/dem/contact_laws.py",
+           "return 2.0 * young_modulus * r1 * r2 / (r1 + r2)",
            "return young_modulus * r1 * r2 / (r1 + r2)", ("tests/dem/test_collisions.py",),
            "pair stiffness (Eq. 7) halved"),
     Mutant("dem", "services/dem/contact_laws.py", "cap = friction_coefficient * normal",
@@ -109,9 +110,10 @@ MUTANTS = [
     Mutant("storage", "services/rve/h5.py", "with h5py.File(partial, \"w\") as f:",
            "partial = path\n    with h5py.File(partial, \"w\") as f:",
            ("tests/db/test_stored_values.py",), "HDF5 written in place, not atomically"),
-    Mutant("storage", "db/export.py", '"fyy": base["fxx"], "fxy": -base["fxy"], "kxx": base["kyy"], '
-           '"kyy": base["kxx"],', '"fyy": base["fxx"], "fxy": -base["fxy"], "kxx": base["kxx"], '
-           '"kyy": base["kyy"],', ("tests/db/test_store_and_export.py",),
+    Mutant("storage", "db/export.py",
+           '"fyy": base["fxx"], "fxy": -base["fxy"], "kxx": base["kyy"], "kyy": base["kxx"],',
+           '"fyy": base["fxx"], "fxy": -base["fxy"], "kxx": base["kxx"], "kyy": base["kyy"],',
+           ("tests/db/test_store_and_export.py",),
            "90° twin keeps K̃xx, K̃yy"),
     Mutant("storage", "db/export.py", "[repr(float(data[c][i])) for c in COLUMNS]",
            '[f"{float(data[c][i]):.6g}" for c in COLUMNS]', ("tests/db/test_store_and_export.py",),
@@ -160,7 +162,8 @@ MUTANTS = [
            ("tests/fvm/test_solver.py",), "FVM BDF2 coefficient"),
     # ---- the online coupling
     Mutant("coupling", "clients/fvm/coupling.py",
-           "diff = ((self.porosity != other.porosity) | np.any(self.fabric != other.fabric, axis=1)",
+           "diff = ((self.porosity != other.porosity) | np.any(self.fabric != other.fabric, "
+           "axis=1)",
            "diff = ((self.porosity != other.porosity)", ("tests/fvm/test_exact_answers.py",),
            "changed cells compare porosity (and k) only"),
     Mutant("coupling", "clients/fvm/coupling.py",
@@ -173,7 +176,8 @@ MUTANTS = [
            ("tests/validation/test_heat_and_sampling.py",), "BDF2 energy identity"),
     Mutant("validation", "clients/scenes/validation/sampling.py",
            "self.weight = np.where(active, np.asarray(weight, float), 0.0)",
-           "self.weight = np.where(active, 1.0, 0.0)", ("tests/validation/test_heat_and_sampling.py",),
+           "self.weight = np.where(active, 1.0, 0.0)",
+           ("tests/validation/test_heat_and_sampling.py",),
            "cell means not volume-weighted"),
     Mutant("validation", "clients/scenes/validation/heat.py",
            "    active[graph.wall_links[:, 0]] = True\n", "",

@@ -41,7 +41,8 @@ def main() -> None:
                  "20 s for the compression alone to 16 %).")
     if args.study.exists():
         study = json.loads(args.study.read_text())
-        lines += ["", f"Representativeness study (`{study['command']}`, {study['wall_time_s']:.0f} s"
+        seconds = study["wall_time_s"]
+        lines += ["", f"Representativeness study (`{study['command']}`, {seconds:.0f} s"
                   f" on {study['workers']} processes): cost of one RVE against the scatter of "
                   "its volumetric K = (Kxx + Kyy)/2 over seeds. The wall times were taken "
                   "with both cores busy (two study processes, other work on the machine), so "

@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _tables import replace_section
+
 from grainheat.db.export import dataset
 from grainheat.db.store import Store, default_db_path
 from grainheat.services.training.baselines import DelaunayLinear, Quadratic

@@ -14,14 +14,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _tables import replace_section
+
 from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.scenes.validation.heat import DEFAULT_STEPS, heated_graph, solve_heat
 from grainheat.clients.scenes.validation.packing import default_packing_path, load_packing
 from grainheat.clients.scenes.validation.sampling import CellSampler
-from grainheat.clients.scenes.validation.scene import (OUTPUT_TIMES, ValidationSettings,
-                                                       probe_points)
+from grainheat.clients.scenes.validation.scene import OUTPUT_TIMES, ValidationSettings, probe_points
 
 ROOT = Path(__file__).resolve().parents[1]
 CANDIDATES = {

@@ -16,10 +16,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _tables import replace_section
-from grainheat.clients.scenes.validation.packing import (PackingSpec, load_packing,
-                                                         make_packing, save_packing)
+
+from grainheat.clients.scenes.validation.packing import (
+    PackingSpec,
+    load_packing,
+    make_packing,
+    save_packing,
+)
 from grainheat.clients.scenes.validation.scene import ValidationSettings, run_validation
 from grainheat.services.inference.surrogate import default_model_path
 from grainheat.services.rve.subregions import homogenize_subregions

@@ -9,7 +9,7 @@ import argparse
 import json
 import logging
 import sys
-from typing import Callable
+from collections.abc import Callable
 
 from grainheat.services.cli_common import add_json_flag  # noqa: F401  (re-exported)
 
@@ -23,8 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.clients.scenes.validation import cli as validation_cli
     from grainheat.db import cli as db_cli
     from grainheat.services.inference import cli as inference_cli
-    from grainheat.services.training import cli as training_cli
     from grainheat.services.rve import cli as rve_cli
+    from grainheat.services.training import cli as training_cli
     from grainheat.services.worker import cli as worker_cli
 
     parser = argparse.ArgumentParser(

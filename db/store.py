@@ -42,7 +42,7 @@ class Store:
     def close(self) -> None:
         self.conn.close()
 
-    def __enter__(self) -> "Store":
+    def __enter__(self) -> Store:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -103,7 +103,8 @@ class Store:
                       "attempts = attempts + 1 WHERE key = ?", (worker, time.time(), key))
 
     def put_result(self, result) -> None:
-        """Store an ``RveResult``: its arrays file first, then its row and the job, one transaction."""
+        """Store an ``RveResult``: its arrays file first, then its row and the job, in one
+        transaction."""
         key = result.spec.key()
         name = f"{key}.h5"
         write_rve_file(self.arrays_dir / name, result)

@@ -26,7 +26,7 @@ class Microstructure:
     conductivity: np.ndarray
 
     @classmethod
-    def build(cls, n: int, porosity, fabric, conductivity) -> "Microstructure":
+    def build(cls, n: int, porosity, fabric, conductivity) -> Microstructure:
         """Broadcast inputs; a scalar fabric f means F = diag((1 + f)/2, (1 − f)/2)."""
         eta = np.broadcast_to(np.asarray(porosity, float), (n,)).copy()
         fab = np.asarray(fabric, float)
@@ -54,7 +54,7 @@ class Microstructure:
         """f = Fxx − Fyy, [n]."""
         return self.fabric[:, 0] - self.fabric[:, 1]
 
-    def changed_cells(self, other: "Microstructure | None") -> np.ndarray:
+    def changed_cells(self, other: Microstructure | None) -> np.ndarray:
         """Cells whose inputs differ from ``other`` (all cells if there is none)."""
         if other is None:
             return np.arange(self.porosity.size)
@@ -167,7 +167,7 @@ class OnlineCoupling:
 
     @classmethod
     def start(cls, provider: ConductivityProvider, micro: Microstructure, density: float,
-              heat_capacity: float, **solver_args) -> "OnlineCoupling":
+              heat_capacity: float, **solver_args) -> OnlineCoupling:
         """Query every cell once, then build the solver on that field (one assembly)."""
         cells = np.arange(micro.porosity.size)
         t0 = time.perf_counter()

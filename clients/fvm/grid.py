@@ -26,7 +26,7 @@ class Grid:
 
     @classmethod
     def uniform(cls, lx: float, ly: float, nx: int, ny: int, x0: float = 0.0,
-                y0: float = 0.0) -> "Grid":
+                y0: float = 0.0) -> Grid:
         """nx × ny equal cells on [x0, x0 + lx] × [y0, y0 + ly]."""
         if nx < 1 or ny < 1 or not (lx > 0 and ly > 0):
             raise ValueError(f"need nx, ny >= 1 and lx, ly > 0 (got {nx}, {ny}, {lx}, {ly})")
@@ -34,7 +34,7 @@ class Grid:
 
     @classmethod
     def graded(cls, lx: float, ly: float, nx: int, ny: int, ratio_x: float = 1.0,
-               ratio_y: float = 1.0) -> "Grid":
+               ratio_y: float = 1.0) -> Grid:
         """Geometric grading: each cell is ``ratio`` times the previous one along the axis."""
         return cls(_graded(lx, nx, ratio_x), _graded(ly, ny, ratio_y))
 

@@ -192,8 +192,10 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
     # ---- boundary faces
     b_cond, b_cell, b_temp = [], [], []
     flux_in = 0.0
-    sides = {"left": (idx[:, 0], dy, dx[0], kxx[:, 0]), "right": (idx[:, -1], dy, dx[-1], kxx[:, -1]),
-             "bottom": (idx[0, :], dx, dy[0], kyy[0, :]), "top": (idx[-1, :], dx, dy[-1], kyy[-1, :])}
+    sides = {"left": (idx[:, 0], dy, dx[0], kxx[:, 0]),
+             "right": (idx[:, -1], dy, dx[-1], kxx[:, -1]),
+             "bottom": (idx[0, :], dx, dy[0], kyy[0, :]),
+             "top": (idx[-1, :], dx, dy[-1], kyy[-1, :])}
     diag = np.zeros(n)
     for side, (cells, area, h, k_nn) in sides.items():
         bc = bcs[side]
@@ -214,7 +216,9 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
     wrong = np.unique(coo.row[positive])
     row_positive = np.bincount(coo.row[positive], coo.data[positive], n)
     worst = float(np.max(row_positive / matrix.diagonal())) if wrong.size else 0.0
-    cat = (lambda parts, dtype=float: np.concatenate(parts) if parts else np.zeros(0, dtype))
+    def cat(parts, dtype=float):
+        return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
     return Operator(matrix=matrix, source=source, boundary_conductance=cat(b_cond),
                     boundary_cell=cat(b_cell, np.int64).astype(np.int64),
                     boundary_temperature=cat(b_temp), flux_inflow=flux_in,

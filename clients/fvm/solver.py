@@ -199,12 +199,19 @@ class TransientSolver:
         return {"probes": probes, "mean": mean, "snapshots": snapshots[:, inverse]}
 
     def _banded_factor(self):
-        """(perm, inverse, lower, upper, 1/diag) for the fast path, or None where it does not apply."""
+        """(perm, inverse, lower, upper, 1/diag) for the fast path, or None where it does not
+        apply."""
         if self.scheme != "euler" or self.linear_solver != "splu":
             return None
         if self._banded is None:
-            from .banded import (band_lu, bandwidth_order, cholesky_factors, split_factors,
-                                 strictly_diagonally_dominant, to_band)
+            from .banded import (
+                band_lu,
+                bandwidth_order,
+                cholesky_factors,
+                split_factors,
+                strictly_diagonally_dominant,
+                to_band,
+            )
 
             grid = self.grid
             width = min(grid.nx, grid.ny) + (1 if np.any(self.conductivity[:, 2]) else 0)

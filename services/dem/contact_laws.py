@@ -24,7 +24,8 @@ def pair_stiffness(young_modulus: float, r1: float, r2: float) -> float:
 
 @njit(cache=True, inline="always")
 def wall_stiffness(young_modulus: float, radius: float, factor: float) -> float:
-    """Normal stiffness of a disk against a flat wall, s_n = factor·E·r, N/m (Eq. 7; the method: 2)."""
+    """Normal stiffness of a disk against a flat wall, s_n = factor·E·r, N/m (Eq. 7; the
+    method: factor 2)."""
     return factor * young_modulus * radius
 
 

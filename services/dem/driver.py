@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
 from . import integrate as ig
 from .forces import STATUS_LIST_OVERFLOW, STATUS_NOT_FINITE, STATUS_OK, STATUS_OVERLAP
+from .neighbors import build_verlet_list, transfer_history
 from .params import Material, ParameterError, RunSettings
 from .state import Particles, Walls
 from .thermal import conductance_sums, explicit_stable_step
-from .neighbors import build_verlet_list, transfer_history
 from .walls import WALL_NAMES, wall_distances
 
 log = logging.getLogger(__name__)
@@ -122,7 +122,7 @@ class DemSimulation:
                 f"max_overlap_fraction={self.settings.max_overlap_fraction} of its radius")
 
     # ------------------------------------------------------------------ the loop
-    def run(self, n_steps: int, stop: Callable[["DemSimulation"], bool] | None = None,
+    def run(self, n_steps: int, stop: Callable[[DemSimulation], bool] | None = None,
             progress: Callable[[int], None] | None = None) -> RunReport:
         """Advance ``n_steps`` steps, or fewer if ``stop(self)`` turns true between chunks.
 

@@ -1,4 +1,5 @@
-"""Time integration: the critical step and the many-steps-per-call leapfrog kernel (docs/method.md §2).
+"""Time integration: the critical step and the many-steps-per-call leapfrog kernel
+(docs/method.md §2).
 
 The integrator is leapfrog (kick–drift, symplectic, second order): velocities and spins live
 at half steps, ``v^{n+1/2} = v^{n−1/2} + dt (f^n + f_d^n)/m`` and
@@ -12,8 +13,13 @@ import math
 import numpy as np
 from numba import njit
 
-from .forces import (STATUS_LIST_OVERFLOW, STATUS_NOT_FINITE, STATUS_OK, STATUS_OVERLAP,
-                     accumulate_pair_forces)
+from .forces import (
+    STATUS_LIST_OVERFLOW,
+    STATUS_NOT_FINITE,
+    STATUS_OK,
+    STATUS_OVERLAP,
+    accumulate_pair_forces,
+)
 from .neighbors import build_verlet_list, max_displacement_sq, transfer_history
 from .params import Material
 from .thermal import accumulate_heat_flows

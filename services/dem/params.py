@@ -52,7 +52,7 @@ class SizeDistribution(_Frozen):
     r_max: float = Field(7e-3, gt=0, description="largest radius, m")
 
     @model_validator(mode="after")
-    def _ordered(self) -> "SizeDistribution":
+    def _ordered(self) -> SizeDistribution:
         if self.r_min > self.r_max:
             raise ValueError(
                 f"r_min must be <= r_max (got r_min={self.r_min} m > r_max={self.r_max} m)")

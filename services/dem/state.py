@@ -34,7 +34,7 @@ class Particles:
 
     @classmethod
     def at_rest(cls, position: np.ndarray, radius: np.ndarray, density: float,
-                temperature: float | np.ndarray = 0.0) -> "Particles":
+                temperature: float | np.ndarray = 0.0) -> Particles:
         """Disks at rest at ``position`` (m, [n, 2]) with ``radius`` (m, [n]) and ρ (kg/m³)."""
         position = np.ascontiguousarray(position, dtype=np.float64).reshape(-1, 2).copy()
         radius = np.ascontiguousarray(radius, dtype=np.float64).copy()
@@ -55,7 +55,7 @@ class Particles:
     def n(self) -> int:
         return self.radius.shape[0]
 
-    def copy(self) -> "Particles":
+    def copy(self) -> Particles:
         return Particles(*(np.array(getattr(self, f)) for f in self.__dataclass_fields__))
 
 
@@ -78,7 +78,7 @@ class Walls:
     @classmethod
     def box(cls, x_lo: float, x_hi: float, y_lo: float, y_hi: float,
             velocity=(0.0, 0.0, 0.0, 0.0), temperature=(0.0, 0.0, 0.0, 0.0),
-            fixed_temperature=(False, False, False, False)) -> "Walls":
+            fixed_temperature=(False, False, False, False)) -> Walls:
         """A box [x_lo, x_hi] × [y_lo, y_hi] (m); walls insulated unless marked fixed."""
         position = np.array([x_lo, x_hi, y_lo, y_hi], dtype=np.float64)
         if not np.all(np.isfinite(position)) or x_hi <= x_lo or y_hi <= y_lo:
@@ -93,5 +93,5 @@ class Walls:
         return cls(position=position, velocity=velocity, temperature=temperature,
                    fixed_temperature=np.array(fixed_temperature, dtype=np.bool_))
 
-    def copy(self) -> "Walls":
+    def copy(self) -> Walls:
         return Walls(*(np.array(getattr(self, f)) for f in self.__dataclass_fields__))

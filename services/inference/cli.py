@@ -38,13 +38,12 @@ def choose_model(model: Path | None, db: Path | None) -> Path:
 
 def cmd_serve(args: argparse.Namespace) -> dict:
     import uvicorn
-
-    from .app import create_app
-    from .settings import ServiceSettings
-
     from pydantic import ValidationError
 
     from grainheat.services.dem.params import ParameterError, describe_validation_error
+
+    from .app import create_app
+    from .settings import ServiceSettings
 
     try:
         settings = ServiceSettings.from_env(model_path=choose_model(args.model, args.db),

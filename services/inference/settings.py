@@ -26,7 +26,7 @@ class ServiceSettings(BaseModel):
         return self
 
     @classmethod
-    def from_env(cls, **values) -> "ServiceSettings":
+    def from_env(cls, **values) -> ServiceSettings:
         token = values.pop("token", None) or os.environ.get("GRAINHEAT_API_TOKEN") or None
         return cls(token=token, **values)
 

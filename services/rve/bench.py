@@ -16,10 +16,10 @@ import time
 import numpy as np
 from numba import njit
 
-from .compression import compression_scene, steps_to_box_porosity
 from ..dem.forces import accumulate_pair_forces
 from ..dem.neighbors import build_verlet_list
 from ..dem.params import RunSettings
+from .compression import compression_scene, steps_to_box_porosity
 
 ANCHOR_DT = 2e-5
 ANCHOR_END_POROSITY = 0.16
@@ -98,7 +98,8 @@ def run_dem_benchmark(steps: int | None = None, packing: np.ndarray | None = Non
 
 
 def lattice_packing(n: int, width: float, height: float, seed: int = 0) -> np.ndarray:
-    """A quick dense packing of exactly ``n`` disks (m, [n, 3] rows x y r) in [0, width] × [0, height].
+    """A quick dense packing of exactly ``n`` disks (m, [n, 3] rows x y r) in
+    [0, width] × [0, height].
 
     A jittered triangular lattice, with the largest spacing s that holds ``n`` sites, radii
     uniform in [0.51 s, 0.57 s], so that every lattice neighbour overlaps (by 2–14 % of s) and
@@ -123,7 +124,8 @@ def lattice_packing(n: int, width: float, height: float, seed: int = 0) -> np.nd
 
 def heated_lattice(n: int = 13500):
     """:func:`lattice_packing` in the docs/method.md §6 box (2.5384 × 0.5077 m), bottom wall at
-    100 K, the others insulated, docs/method.md §1 material: a static DEM state for heat benchmarks."""
+    100 K, the others insulated, docs/method.md §1 material: a static DEM state for heat
+    benchmarks."""
     from ..dem.driver import DemSimulation
     from ..dem.params import Material
     from ..dem.state import Particles, Walls
@@ -146,8 +148,12 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     model (forward Euler at half its stable step) runs ``explicit_window`` s, and both
     are compared at the window's end.
     """
-    from ..dem.thermal import (FrozenNetwork, conductance_sums, explicit_stable_step,
-                          integrate_explicit_heat)
+    from ..dem.thermal import (
+        FrozenNetwork,
+        conductance_sums,
+        explicit_stable_step,
+        integrate_explicit_heat,
+    )
 
     sim = heated_lattice(n)
     particles, walls, material = sim.particles, sim.walls, sim.material

@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from .placement import box_side_for_porosity, random_placement
 from ..dem.driver import DemSimulation
 from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.state import Particles, Walls
+from .placement import box_side_for_porosity, random_placement
 
 
 def wall_velocities(speed: float, ratio: float) -> tuple[float, float, float, float]:

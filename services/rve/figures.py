@@ -58,13 +58,13 @@ def plot_rve(result, path: Path) -> Path:
     ax.set_title(f"N = {s['particles']}, η = {s['porosity']:.4f}, f = {s['f']:+.3f}, "
                  f"K̃xx = {s['conductivity_dimensionless']['xx']:.3f}, "
                  f"K̃yy = {s['conductivity_dimensionless']['yy']:.3f}", fontsize=9)
-    handles = [plt.Line2D([], [], color=c, lw=l, marker=m, ls=ls, markersize=8)
-               for c, l, m, ls in (("#9ecae1", 0, "o", ""), ("#fdae6b", 0, "o", ""),
+    handles = [plt.Line2D([], [], color=c, lw=width, marker=m, ls=ls, markersize=8)
+               for c, width, m, ls in (("#9ecae1", 0, "o", ""), ("#fdae6b", 0, "o", ""),
                                    ("#08306b", 1, None, "-"), ("#d62728", 1, None, "-"),
                                    ("#2ca02c", 1.5, None, "-"))]
     ax.legend(handles, ["internal", "peripheral", "considered contact", "discarded contact",
-                        "hull"], loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=5, fontsize=7,
-              frameon=False)
+                        "hull"], loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=5,
+              fontsize=7, frameon=False)
     return _save(fig, path)
 
 

@@ -24,8 +24,8 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field

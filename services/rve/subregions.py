@@ -10,7 +10,8 @@ validation box). In each rectangle S, with the same Eq. 12 and Eq. 17 as an RVE
 - **contacts**: every disk–disk contact belongs to the one rectangle that holds its contact
   point (the centre of its chord, on the line of centres), so each contact counts once and the
   rectangles' sums add up to the whole box's; rectangles are half-open, [x_lo, x_hi) ×
-  [y_lo, y_hi), and contacts whose point lies outside the box are not counted; disk–wall contacts are left out (a wall is not
+  [y_lo, y_hi), and contacts whose point lies outside the box are not counted; disk–wall
+  contacts are left out (a wall is not
   a particle: its resistance is a boundary condition of the continuum problem, not part of
   the material's conductivity); unlike an RVE there is no internal/peripheral rule, since
   the rectangles' edges are not walls;

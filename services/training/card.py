@@ -38,7 +38,7 @@ class ValidityRegion:
     hull: np.ndarray  # [k, 2], counter-clockwise
 
     @classmethod
-    def from_points(cls, points: np.ndarray) -> "ValidityRegion":
+    def from_points(cls, points: np.ndarray) -> ValidityRegion:
         from scipy.spatial import ConvexHull
 
         points = np.asarray(points, dtype=float)
@@ -46,7 +46,7 @@ class ValidityRegion:
         return cls(points.min(axis=0), points.max(axis=0), hull)
 
     @classmethod
-    def from_card(cls, card: dict) -> "ValidityRegion":
+    def from_card(cls, card: dict) -> ValidityRegion:
         v = card["validity"]
         return cls(np.array(v["box_min"]), np.array(v["box_max"]), np.array(v["hull"]))
 

@@ -57,7 +57,8 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
 
     card = load_card(model_path)
     # the file is recorded relative to the database's folder, so the record travels with it
-    store.add_model(card["sha256"], os.path.relpath(model_path.resolve(), store.path.parent.resolve()),
+    relative = os.path.relpath(model_path.resolve(), store.path.parent.resolve())
+    store.add_model(card["sha256"], relative,
                     card["dataset_sha256"], card)
     files = {"model": str(model_path), "card": str(path)}
     if figures is not None:

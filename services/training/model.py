@@ -1,4 +1,5 @@
-"""The surrogate Ψ: (η, f) → (K̃xx, K̃yy), 2–16–2, tanh hidden layer, linear outputs (docs/method.md §4).
+"""The surrogate Ψ: (η, f) → (K̃xx, K̃yy), 2–16–2, tanh hidden layer, linear outputs
+(docs/method.md §4).
 
 The input scaling (to [−1, 1] over the training ranges) is part of the module, so the
 exported graph takes raw (η, f). Imports torch: training only.

@@ -40,7 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _db_flag(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", type=Path, default=None,
-                   help="SQLite file (default: $GRAINHEAT_DB or the shipped db/data/grainheat.sqlite)")
+                   help="SQLite file (default: $GRAINHEAT_DB or the shipped "
+                        "db/data/grainheat.sqlite)")
 
 
 def _store(args):

@@ -8,7 +8,8 @@ from ..rve.protocol import RveResult, RveSpec, run_rve
 
 
 def execute(spec_json: str) -> RveResult:
-    """Run the RVE of a spec given as JSON (docs/method.md §3); the coordinator stores the result."""
+    """Run the RVE of a spec given as JSON (docs/method.md §3); the coordinator stores the
+    result."""
     return run_rve(RveSpec.model_validate_json(spec_json))
 
 

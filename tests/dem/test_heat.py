@@ -8,8 +8,12 @@ import pytest
 from grainheat.services.dem import contact_laws as cl
 from grainheat.services.dem.params import Material
 from grainheat.services.dem.state import Walls
-from grainheat.services.dem.thermal import (FrozenNetwork, conductance_sums, explicit_stable_step,
-                                            integrate_explicit_heat)
+from grainheat.services.dem.thermal import (
+    FrozenNetwork,
+    conductance_sums,
+    explicit_stable_step,
+    integrate_explicit_heat,
+)
 
 from .helpers import random_dense_packing, simulation
 

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from grainheat.services.rve.compression import compression_scene
 from grainheat.services.dem.forces import STATUS_OK, accumulate_pair_forces
 from grainheat.services.dem.neighbors import build_verlet_list, transfer_history
 from grainheat.services.dem.params import Material, RunSettings
+from grainheat.services.rve.compression import compression_scene
 
 from .helpers import random_dense_packing
 from .reference import brute_force_pairs, pair_forces_reference

@@ -3,8 +3,13 @@ import math
 
 import pytest
 
-from grainheat.services.dem.params import (Material, ParameterError, RunSettings,
-                                           SizeDistribution, validated)
+from grainheat.services.dem.params import (
+    Material,
+    ParameterError,
+    RunSettings,
+    SizeDistribution,
+    validated,
+)
 
 
 def test_defaults_are_spec_section_1():
@@ -43,5 +48,7 @@ def test_unknown_key_refused():
 
 
 def test_frozen():
-    with pytest.raises(Exception):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="frozen"):
         Material().density = 1.0

@@ -122,7 +122,8 @@ def test_energy_balance_to_round_off(scheme, rng):
             stored = c @ (1.5 * history[n] - 2 * history[n - 1] + 0.5 * history[n - 2])
             expected = dt * inflow[n]
         else:
-            stored, expected = c @ (history[n] - history[n - 1]), dt * 0.5 * (inflow[n] + inflow[n - 1])
+            stored = c @ (history[n] - history[n - 1])
+            expected = dt * 0.5 * (inflow[n] + inflow[n - 1])
         assert stored == pytest.approx(expected, rel=1e-10, abs=1e-9 * abs(dt * inflow[1]))
 
 

@@ -93,7 +93,8 @@ def test_limits_content_type_and_binary_errors(server):
     big = {"porosity": [0.13] * 5001, "fabric": [0.0] * 5001, "conductivity": 100}
     r = httpx.post(server + "/v1/conductivity", json=big)
     assert r.status_code == 413 and "limit" in r.json()["detail"]
-    r = httpx.post(server + "/v1/conductivity", content=b"x", headers={"content-type": "text/plain"})
+    r = httpx.post(server + "/v1/conductivity", content=b"x",
+                   headers={"content-type": "text/plain"})
     assert r.status_code == 415
     headers = {"content-type": BINARY, "x-grainheat-items": "2",
                "x-grainheat-columns": "porosity,fabric,conductivity"}

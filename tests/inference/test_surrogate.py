@@ -7,8 +7,12 @@ import numpy as np
 import pytest
 
 from grainheat.clients.fvm.coupling import Microstructure, OnnxProvider
-from grainheat.services.inference.surrogate import (OutsideValidityError, Surrogate,
-                                                    default_model_path, principal_frame)
+from grainheat.services.inference.surrogate import (
+    OutsideValidityError,
+    Surrogate,
+    default_model_path,
+    principal_frame,
+)
 from grainheat.services.training.card import ModelFileError
 
 MODEL = default_model_path()

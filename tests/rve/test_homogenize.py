@@ -6,8 +6,14 @@ import pytest
 
 from grainheat.services.rve.classify import considered, touches_wall
 from grainheat.services.rve.homogenize import contact_pairs, homogenize
-from grainheat.services.rve.hull import (HullError, clipped_disk_areas, convex_hull,
-                                         lens_area, polygon_area, porosity_in_hull)
+from grainheat.services.rve.hull import (
+    HullError,
+    clipped_disk_areas,
+    convex_hull,
+    lens_area,
+    polygon_area,
+    porosity_in_hull,
+)
 
 R = 0.005
 FAR_WALLS = np.array([-10.0, 10.0, -10.0, 10.0])

@@ -4,8 +4,7 @@ import pytest
 
 from grainheat.services.dem.params import RunSettings
 from grainheat.services.rve.compression import compression_scene, steps_to_box_porosity
-from grainheat.services.rve.placement import (PlacementError, box_side_for_porosity,
-                                              random_placement)
+from grainheat.services.rve.placement import PlacementError, box_side_for_porosity, random_placement
 
 
 def test_placement_has_no_overlap_and_stays_in_the_box(rng):

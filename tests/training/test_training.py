@@ -7,8 +7,13 @@ import sys
 import numpy as np
 import pytest
 
-from grainheat.services.training.card import (ModelFileError, ValidityRegion, load_card,
-                                              sha256_file, write_card)
+from grainheat.services.training.card import (
+    ModelFileError,
+    ValidityRegion,
+    load_card,
+    sha256_file,
+    write_card,
+)
 from grainheat.services.training.dataset import r_squared, split_by_rve
 
 

@@ -4,8 +4,12 @@ import numpy as np
 import pytest
 
 from grainheat.clients.fvm.grid import Grid
-from grainheat.clients.scenes.validation.heat import (active_disks, explicit_check,
-                                                      heated_graph, solve_heat)
+from grainheat.clients.scenes.validation.heat import (
+    active_disks,
+    explicit_check,
+    heated_graph,
+    solve_heat,
+)
 from grainheat.clients.scenes.validation.packing import make_packing
 from grainheat.clients.scenes.validation.sampling import CellSampler, nearest_index
 from grainheat.clients.scenes.validation.scene import ValidationSettings, profile_cells

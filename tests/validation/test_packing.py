@@ -3,8 +3,12 @@ import h5py
 import numpy as np
 import pytest
 
-from grainheat.clients.scenes.validation.packing import (PackingSpec, load_packing,
-                                                         make_packing, save_packing)
+from grainheat.clients.scenes.validation.packing import (
+    PackingSpec,
+    load_packing,
+    make_packing,
+    save_packing,
+)
 from grainheat.services.rve.homogenize import contact_pairs
 from grainheat.services.rve.subregions import homogenize_subregions
 

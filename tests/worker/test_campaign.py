@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from grainheat.db.store import Store
-from grainheat.services.worker.campaign import (PRESETS, Campaign, CampaignError,
-                                                load_campaign)
+from grainheat.services.worker.campaign import PRESETS, Campaign, CampaignError, load_campaign
 from grainheat.services.worker.coordinator import run_campaign
 from grainheat.services.worker.executor import make_executor
 
@@ -51,7 +50,8 @@ def test_campaign_on_local_processes(tmp_path, small_campaign):
         assert result["counts"]["done"] == 4 and not result["failures"]
         _check_complete(store, small_campaign)
         for row in store.results():  # measured, not target, porosity
-            assert row["target_porosity"] <= row["porosity_at_stop"] <= row["target_porosity"] + 1e-3
+            target = row["target_porosity"]
+            assert target <= row["porosity_at_stop"] <= target + 1e-3
         with make_executor(2) as (executor, where):  # a re-run is a no-op
             assert run_campaign(store, executor, where=where)["submitted"] == 0
 

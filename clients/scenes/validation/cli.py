@@ -89,8 +89,13 @@ def cmd_validate(args: argparse.Namespace) -> dict:
 
     from grainheat.services.inference.cli import choose_model
 
-    from .packing import command_line, default_packing_path, load_packing, make_packing, \
-        save_packing
+    from .packing import (
+        command_line,
+        default_packing_path,
+        load_packing,
+        make_packing,
+        save_packing,
+    )
     from .scene import ValidationSettings, run_validation
 
     log = logging.getLogger("grainheat.validate")

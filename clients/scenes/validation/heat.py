@@ -25,8 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from grainheat.services.dem.params import Material
-from grainheat.services.dem.thermal import (ConductanceGraph, FrozenNetwork, contact_graph,
-                                            explicit_stable_step, integrate_explicit_heat)
+from grainheat.services.dem.thermal import (
+    ConductanceGraph,
+    FrozenNetwork,
+    contact_graph,
+    explicit_stable_step,
+    integrate_explicit_heat,
+)
 
 from .packing import Packing
 
@@ -126,7 +131,7 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
         energy[0] = capacity @ temperature
 
         def observe(step: int, state: np.ndarray, base=t_now, dt=dt, energy=energy,
-                    flow=flow) -> None:
+                    flow=flow, done=done) -> None:
             record(state)
             times.append(base + step * dt)
             energy[step] = capacity @ state

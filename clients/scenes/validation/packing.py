@@ -6,16 +6,16 @@ Protocol (every number a field of :class:`PackingSpec`):
 1. **Place** the disks at random without overlap (seeded) in a box that has a margin d₀ on
    every side of the final W × H box, d₀ chosen so that the box porosity is
    ``initial_porosity`` (55 %).
-2. **Compress** with all four walls moving inward at the *same* speed — docs/method.md §3's isotropic
-   compression (equal wall speeds) — so the walls reach the final box together. In a 5 : 1 box
-   equal speeds mean a vertical strain five times the horizontal one, and while the disks are
-   loose the lateral walls compact only the material next to them: the packing comes out
-   denser, with more vertically oriented contacts (f < 0), near the lateral walls, and looser
-   and more isotropic in the middle. The walls move at ``approach_speed`` while the box
-   porosity is above ``approach_porosity`` (the disks are far from jamming, which is near
-   20 % box porosity for this material) and at ``wall_speed`` from there to the final box.
-   They stop exactly on the final box: the last stretch's speed is adjusted to land there in a
-   whole number of steps.
+2. **Compress** with all four walls moving inward at the *same* speed — the isotropic
+   compression (equal wall speeds) of docs/method.md §3 — so the walls reach the final box
+   together. In a 5 : 1 box equal speeds mean a vertical strain five times the horizontal
+   one, and while the disks are loose the lateral walls compact only the material next to
+   them: the packing comes out denser, with more vertically oriented contacts (f < 0), near
+   the lateral walls, and looser and more isotropic in the middle. The walls move at
+   ``approach_speed`` while the box porosity is above ``approach_porosity`` (the disks are
+   far from jamming, which is near 20 % box porosity for this material) and at
+   ``wall_speed`` from there to the final box. They stop exactly on the final box: the last
+   stretch's speed is adjusted to land there in a whole number of steps.
 3. **Relax** with the walls fixed until mechanical equilibrium: kinetic/elastic energy below
    ``kinetic_ratio`` and mean |Σf| / mean normal contact force below ``unbalanced_ratio``
    (:func:`grainheat.services.rve.protocol.relax`), checked every ``relax_check_steps``, for
@@ -38,9 +38,9 @@ import os
 import platform
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -57,7 +57,8 @@ FORMAT = "grainheat-validation-packing-1"
 
 
 class PackingSpec(BaseModel):
-    """Everything that determines the reference packing (docs/method.md §6; defaults: the paper's)."""
+    """Everything that determines the reference packing (docs/method.md §6; defaults: the
+    paper's)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
@@ -74,8 +75,8 @@ class PackingSpec(BaseModel):
                                   description="wall speed while the disks are loose, m/s")
     wall_speed: float = Field(0.02, gt=0, le=5.0,
                               description="wall speed from approach_porosity to the final "
-                                          "box, m/s (docs/method.md §3: the mean radius per second, "
-                                          "0.005)")
+                                          "box, m/s (docs/method.md §3: the mean radius per "
+                                          "second, 0.005)")
     kinetic_ratio: float = Field(1e-5, gt=0, description="equilibrium: kinetic/elastic energy")
     unbalanced_ratio: float = Field(1e-2, gt=0,
                                     description="equilibrium: mean |Σf| / mean normal force")

@@ -19,8 +19,14 @@ import numpy as np
 
 from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
 
-from .heat import (DEFAULT_STEPS, HeatSolution, coupled_step_time, explicit_check, heated_graph,
-                   solve_heat)
+from .heat import (
+    DEFAULT_STEPS,
+    HeatSolution,
+    coupled_step_time,
+    explicit_check,
+    heated_graph,
+    solve_heat,
+)
 from .packing import Packing
 from .sampling import CellSampler, cell_of_disks, nearest_index
 
@@ -71,9 +77,16 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
               probes: dict, conductivity, cell_probes: dict | None = None):
     """The FVM scene of the validation box with the sub-regions' (η, f) and ``conductivity``
     (a :class:`ConductivitySpec`): the baseline scene's boundary and initial conditions."""
-    from grainheat.clients.fvm.scene import (DomainSpec, GridSpec, MaterialSpec,
-                                             MicrostructureSpec, ProbeSpec, ProfileSpec,
-                                             TimeSpec, load_scene)
+    from grainheat.clients.fvm.scene import (
+        DomainSpec,
+        GridSpec,
+        MaterialSpec,
+        MicrostructureSpec,
+        ProbeSpec,
+        ProfileSpec,
+        TimeSpec,
+        load_scene,
+    )
 
     m = packing.spec.material
     base, _ = load_scene(BASE_SCENE)

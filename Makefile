@@ -1,0 +1,18 @@
+# Tasks; each uses the project's virtual environment (make setup first).
+PY := .venv/bin/python
+
+.PHONY: setup lint test wheel validate report mutants
+setup:
+	python3 -m venv .venv && .venv/bin/pip install -e '.[test]'
+lint:
+	.venv/bin/ruff check .
+test: lint
+	$(PY) -m pytest -q
+wheel:
+	$(PY) -m pip wheel --no-deps -w dist .
+validate:
+	.venv/bin/grainheat validate
+report:
+	.venv/bin/grainheat validate --out docs
+mutants:
+	cd benchmarks && ../$(PY) mutants.py --write
