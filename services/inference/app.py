@@ -6,6 +6,7 @@ message that says what and where; nothing reaches a 500 but a bug.
 """
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import signal
@@ -66,12 +67,30 @@ def create_app(settings: ServiceSettings) -> FastAPI:
         holder_box["holder"] = ModelHolder(settings.model_path)  # card checked before serving
         log.info("model %s (sha256 %s) ready", settings.model_path,
                  holder_box["holder"].current.sha256)
+        # SIGHUP only asks for a reload; one task does them, one at a time, off the event
+        # loop. Signals that arrive while a reload runs fold into one more reload after it,
+        # so no rhythm of SIGHUPs can pile up work or wait on a lock inside a handler.
+        wanted = asyncio.Event()
+
+        async def reloader() -> None:
+            while True:
+                await wanted.wait()
+                wanted.clear()
+                await asyncio.to_thread(_reload, holder_box["holder"], settings.model_path)
+
+        task = asyncio.create_task(reloader())
+        loop = asyncio.get_running_loop()
         try:
-            signal.signal(signal.SIGHUP, lambda *_: _reload(holder_box["holder"],
-                                                            settings.model_path))
-        except ValueError:  # not the main thread (e.g. tests in-process)
-            pass
-        yield
+            loop.add_signal_handler(signal.SIGHUP, wanted.set)
+            handled = True
+        except (ValueError, RuntimeError, NotImplementedError):  # not the main thread
+            handled = False
+        try:
+            yield
+        finally:
+            if handled:
+                loop.remove_signal_handler(signal.SIGHUP)
+            task.cancel()
 
     app = FastAPI(title="grainheat inference", version="1", lifespan=lifespan,
                   generate_unique_id_function=_operation_id,

@@ -344,3 +344,31 @@ def test_extrapolate_flags_and_answers_at_the_point_itself(server, surrogate):
     assert ext.conductivity[inside] == pytest.approx(clamp.conductivity[inside], rel=REL)
     for i in np.nonzero(~inside)[0]:  # outside: not the clamped answer
         assert abs(ext.conductivity[i, 0] - clamp.conductivity[i, 0]) > 1e-6 * OUT_K[i]
+
+
+def test_a_storm_of_sighups_leaves_the_server_answering():
+    """Ten SIGHUPs 1 ms apart (two were enough to hang the server for good): /healthz and a
+    query still answer within seconds, and the reloads were folded, not queued one per signal
+    while a reload held its lock."""
+    proc, url = start_service(default_model_path())
+    try:
+        body = {"porosity": [0.13], "fabric": [0.0], "conductivity": 100.0}
+        before = httpx.post(url + "/v1/conductivity", json=body, timeout=5).json()
+        for _ in range(10):
+            os.kill(proc.pid, signal.SIGHUP)
+            time.sleep(0.001)
+        deadline = time.time() + 15
+        while True:
+            try:
+                health = httpx.get(url + "/healthz", timeout=2)
+                break
+            except httpx.HTTPError:
+                assert time.time() < deadline, "the server stopped answering after SIGHUPs"
+        assert health.status_code == 200 and proc.poll() is None
+        after = httpx.post(url + "/v1/conductivity", json=body, timeout=5).json()
+        assert after["kxx"] == before["kxx"]
+        time.sleep(1.0)  # let the folded reloads finish
+        swaps = httpx.post(url + "/v1/admin/reload", json={}, timeout=10).json()["swaps"]
+        assert 2 <= swaps <= 11  # at least one SIGHUP reload plus this one, at most one each
+    finally:
+        stop_service(proc)
