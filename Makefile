@@ -1,12 +1,14 @@
 # Tasks; each uses the project's virtual environment (make setup first).
 PY := .venv/bin/python
 
-.PHONY: setup lint test wheel validate report mutants
+.PHONY: setup lint types test wheel validate report mutants
 setup:
 	python3 -m venv .venv && .venv/bin/pip install -e '.[test]'
 lint:
 	.venv/bin/ruff check .
-test: lint
+types:
+	bash .ci/types
+test: lint types
 	$(PY) -m pytest -q
 wheel:
 	$(PY) -m pip wheel --no-deps -w dist .

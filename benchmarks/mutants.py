@@ -157,8 +157,8 @@ MUTANTS = [
            "q = np.broadcast_to(np.asarray(heat_source, dtype=float), (grid.n,))",
            ("tests/fvm/test_exact_answers.py",), "steady source not times the cell volume"),
     Mutant("fvm", "clients/fvm/solver.py",
-           "t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.5 * self._previous) + b)",
-           "t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.6 * self._previous) + b)",
+           "t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.5 * previous) + b)",
+           "t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.6 * previous) + b)",
            ("tests/fvm/test_solver.py",), "FVM BDF2 coefficient"),
     # ---- the online coupling
     Mutant("coupling", "clients/fvm/coupling.py",

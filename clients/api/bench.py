@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,8 @@ def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int =
                 t0 = time.perf_counter()
                 model.conductivity(eta, f, 100.0)
                 floor.append(time.perf_counter() - t0)
-            row = {"items": n, "in_process_median_s": statistics.median(floor)}
+            row: dict[str, Any] = {"items": n,
+                                   "in_process_median_s": statistics.median(floor)}
             for label, binary_from in (("json", 10**12), ("binary", 1)):
                 with ConductivityClient(url, binary_from=binary_from) as client:
                     client.conductivity(eta, f, 100.0)  # warm the connection

@@ -122,7 +122,9 @@ def _tangential_gradient(grid: Grid, bcs: dict, axis: int):
             other, x_other = lines[:, 1], coords[1]
             if lo_fixed:
                 h = x_other - faces[0]
-                rows.append(cells), cols.append(other), vals.append(np.full(cells.size, 1 / h))
+                rows.append(cells)
+                cols.append(other)
+                vals.append(np.full(cells.size, 1 / h))
                 g[cells] -= bcs[lo_side].value / h
             else:
                 h = x_other - coords[0]
@@ -133,7 +135,9 @@ def _tangential_gradient(grid: Grid, bcs: dict, axis: int):
             other, x_other = lines[:, m - 2], coords[m - 2]
             if hi_fixed:
                 h = faces[-1] - x_other
-                rows.append(cells), cols.append(other), vals.append(np.full(cells.size, -1 / h))
+                rows.append(cells)
+                cols.append(other)
+                vals.append(np.full(cells.size, -1 / h))
                 g[cells] += bcs[hi_side].value / h
             else:
                 h = coords[m - 1] - x_other
@@ -203,7 +207,9 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
             g = area / (0.5 * h / k_nn)
             diag[cells] += g
             source[cells] += g * bc.value
-            b_cond.append(g), b_cell.append(cells), b_temp.append(np.full(cells.size, bc.value))
+            b_cond.append(g)
+            b_cell.append(cells)
+            b_temp.append(np.full(cells.size, bc.value))
         elif bc.kind == "flux":
             source[cells] += bc.value * area
             flux_in += float(bc.value * area.sum())

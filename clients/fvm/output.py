@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from .grid import Grid
 def write_outputs(out: Path, grid: Grid, solver, times, mean_series, probe_series: dict,
                   snapshots: dict, profiles: dict, micro) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    files = {}
+    files: dict[str, Any] = {}
     header = ["time_s", "mean_temperature_k", *[f"{name}_k" for name in probe_series]]
     table = np.column_stack([times, mean_series, *probe_series.values()])
     np.savetxt(out / "series.csv", table, delimiter=",", header=",".join(header), comments="")

@@ -194,6 +194,7 @@ def _load_npz(path: Path, keys: tuple[str, ...], grid: Grid) -> dict:
 
 def microstructure_of(spec: MicrostructureSpec, grid: Grid, k: float, base: Path) -> Microstructure:
     if spec.kind == "file":
+        assert spec.path is not None  # MicrostructureSpec requires it for kind = "file"
         arrays = _load_npz(base / spec.path, ("porosity", "fabric"), grid)
         porosity, fabric = arrays["porosity"], arrays["fabric"]
     elif spec.kind == "uniform":

@@ -49,6 +49,8 @@ class TransientSolver:
         temperature: initial T, K, [n] or scalar. dt: s. scheme: one of SCHEMES.
     """
 
+    operator: Operator  # assembled by set_conductivity
+
     def __init__(self, grid: Grid, rho_cp, conductivity, bcs: dict[str, BoundaryCondition],
                  temperature, dt: float, scheme: str = "euler", linear_solver: str = "splu",
                  heat_source=0.0):
@@ -75,8 +77,7 @@ class TransientSolver:
         self._previous: np.ndarray | None = None
         self.time = 0.0
         self.stats = SolverStats()
-        self.conductivity = None
-        self.operator: Operator | None = None
+        self.conductivity = np.full((0, 3), np.nan)  # set by set_conductivity below
         self._solvers: dict = {}
         self._banded = None
         self.set_conductivity(conductivity)
@@ -85,7 +86,7 @@ class TransientSolver:
     def set_conductivity(self, conductivity) -> bool:
         """Use a new K field; re-assembles and re-factorizes only if K changed. Returns changed."""
         k = np.broadcast_to(np.asarray(conductivity, dtype=float), (self.grid.n, 3)).copy()
-        if self.conductivity is not None and np.array_equal(k, self.conductivity):
+        if np.array_equal(k, self.conductivity):
             return False
         t0 = time.perf_counter()
         self.operator = assemble(self.grid, k, self.bcs)
@@ -129,7 +130,9 @@ class TransientSolver:
         if self.scheme == "euler" or (self.scheme == "bdf2" and self._previous is None):
             t_next = self._solver(1.0)(c_dt * t_now + b)
         elif self.scheme == "bdf2":
-            t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.5 * self._previous) + b)
+            previous = self._previous
+            assert previous is not None  # BDF2 past its first (implicit Euler) step
+            t_next = self._solver(1.5)(c_dt * (2.0 * t_now - 0.5 * previous) + b)
         else:
             rhs = c_dt * t_now - 0.5 * (self.operator.matrix @ t_now) + b
             t_next = self._solver(1.0)(rhs)

@@ -225,6 +225,7 @@ class DemSimulation:
     def _check_energy(self) -> None:
         energy = self.energy()["total"]
         ref = self._energy_reference
+        assert ref is not None  # taken at the start of the run (closed systems only)
         if energy > ref * (1.0 + self.settings.energy_growth_tolerance) + 1e-300:
             q = self.particles
             ke = 0.5 * q.mass * np.sum(q.velocity**2, axis=1) + 0.5 * q.inertia * q.spin**2

@@ -36,7 +36,8 @@ def start_service(model: Path | None = None, *args: str, env: dict | None = None
     deadline = time.time() + timeout
     while time.time() < deadline:
         if proc.poll() is not None:
-            raise RuntimeError(f"the service did not start: {proc.stderr.read()[-2000:]}")
+            log = proc.stderr.read() if proc.stderr is not None else ""
+            raise RuntimeError(f"the service did not start: {log[-2000:]}")
         try:
             if httpx.get(url + "/readyz", timeout=1.0).status_code == 200:
                 return proc, url

@@ -164,7 +164,7 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     volume = particles.radius**2
     t0 = time.perf_counter()
     times, temps = network.integrate(np.zeros(particles.n), t_end, dt, scheme="bdf2",
-                                     output_times=[explicit_window, t_end])
+                                     output_times=np.array([explicit_window, t_end]))
     t_frozen = time.perf_counter() - t0
     mean_end = float(np.sum(volume * temps[-1]) / np.sum(volume))
 
@@ -184,7 +184,7 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     t_explicit = time.perf_counter() - t0
     fine = FrozenNetwork(graph)
     _, temps_fine = fine.integrate(np.zeros(particles.n), explicit_window, dt_explicit,
-                                   scheme="bdf2", output_times=[explicit_window])
+                                   scheme="bdf2", output_times=np.array([explicit_window]))
     return {
         "particles": int(particles.n),
         "contacts": int(len(graph.pairs)),

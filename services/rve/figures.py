@@ -45,7 +45,8 @@ def plot_rve(result, path: Path) -> Path:
     for mask, colour, label, width in ((~h.considered, "#d62728", "discarded contact", 0.8),
                                        (h.considered, "#08306b", "considered contact", 0.8)):
         segs = np.stack([x[pairs[mask, 0]], x[pairs[mask, 1]]], axis=1)
-        ax.add_collection(LineCollection(segs, colors=colour, linewidths=width, label=label))
+        ax.add_collection(LineCollection(list(segs), colors=colour, linewidths=width,
+                                         label=label))
     hull = np.vstack([h.hull, h.hull[:1]])
     ax.plot(hull[:, 0], hull[:, 1], "-", color="#2ca02c", lw=1.5, label="hull")
     ax.plot([w[0], w[1], w[1], w[0], w[0]], [w[2], w[2], w[3], w[3], w[2]], "k-", lw=2)

@@ -35,6 +35,8 @@ def export_onnx(model: Surrogate, path: Path) -> Path:
         program = torch.onnx.export(model, (example,), input_names=[INPUT],
                                     output_names=[OUTPUT], dynamic_shapes=({0: batch},),
                                     dynamo=True)
+    if program is None:
+        raise RuntimeError("torch.onnx.export returned no program")
     program.save(str(path))
     return path
 

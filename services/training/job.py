@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     parity = parity_check(result.model, model_path, region.box_min, region.box_max, seed)
     from grainheat.services.rve.protocol import CODE_VERSION
 
-    card = {
+    card: dict[str, Any] = {
         "model": "2-16-2 tanh MLP, linear outputs, input scaling inside the graph",
         "inputs": {"name": "porosity_fabric", "columns": ["porosity", "f"], "dtype": "float32"},
         "outputs": {"name": "conductivity", "columns": ["kxx_dimensionless",
@@ -60,7 +61,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     relative = os.path.relpath(model_path.resolve(), store.path.parent.resolve())
     store.add_model(card["sha256"], relative,
                     card["dataset_sha256"], card)
-    files = {"model": str(model_path), "card": str(path)}
+    files: dict[str, Any] = {"model": str(model_path), "card": str(path)}
     if figures is not None:
         from .figures import plot_all
         from .inference_free import onnx_predictor

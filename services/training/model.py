@@ -12,6 +12,9 @@ from torch import nn
 
 
 class Surrogate(nn.Module):
+    x_centre: torch.Tensor  # registered buffers: the input scaling travels with the graph
+    x_half_span: torch.Tensor
+
     def __init__(self, x_min: np.ndarray, x_max: np.ndarray, hidden: int = 16):
         super().__init__()
         span = np.where(np.asarray(x_max) > np.asarray(x_min),

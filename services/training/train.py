@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -46,7 +47,7 @@ def train(split: Split, seed: int = 0, epochs: int = 5000, learning_rate: float 
     yv = torch.tensor((split.y_val - y_mean) / y_std, dtype=torch.float32)
     optimizer = torch.optim.RMSprop(model.parameters(), lr=learning_rate)
     loss_fn = torch.nn.MSELoss()
-    history = {"train_loss": [], "val_loss": []}
+    history: dict[str, list[float]] = {"train_loss": [], "val_loss": []}
     best, best_state, best_epoch = np.inf, None, 0
     for epoch in range(epochs):
         optimizer.zero_grad()
@@ -62,12 +63,13 @@ def train(split: Split, seed: int = 0, epochs: int = 5000, learning_rate: float 
             best_state = {k: v.clone() for k, v in model.state_dict().items()}
         elif epoch - best_epoch > patience:
             break
+    assert best_state is not None  # the first epoch always improves on inf
     model.load_state_dict(best_state)
     with torch.no_grad():  # fold the target scaling into the last layer
         scale = torch.tensor(y_std, dtype=torch.float32)
         model.out.weight.mul_(scale[:, None])
         model.out.bias.mul_(scale).add_(torch.tensor(y_mean, dtype=torch.float32))
-    metrics = {}
+    metrics: dict[str, Any] = {}
     for name, x, y in (("train", split.x_train, split.y_train), ("validation", split.x_val,
                                                                   split.y_val)):
         y_hat = predict(model, x)

@@ -20,6 +20,7 @@ combination. :attr:`HeatSolution.energy_residual` is that identity's relative re
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,7 +93,7 @@ field is smooth. BDF2 restarts with one implicit Euler step at each stage."""
 
 
 def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.ndarray,
-               cells: np.ndarray, steps=DEFAULT_STEPS, scheme: str = "bdf2",
+               cells: Sequence[np.ndarray] | np.ndarray, steps=DEFAULT_STEPS, scheme: str = "bdf2",
                snapshot_times=(500.0, 1000.0, 2000.0, 5000.0),
                progress=None) -> HeatSolution:
     """Integrate the frozen network from 0 K through the ``steps`` stages ((until, dt), s).
@@ -156,7 +157,7 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
         done += n_steps
         t_now = until
     total = capacity @ temperature
-    residual = abs(stored - heat_in) / max(abs(total), 1e-300)
+    residual = abs(stored - heat_in) / max(abs(float(total)), 1e-300)
     missing = [t for t in snapshot_times if float(t) not in snapshots]
     if missing:
         raise ValueError(f"snapshot times {missing} s do not fall on heat steps")
@@ -214,7 +215,7 @@ def coupled_step_time(packing: Packing, material: Material, steps: int = 400) ->
     from grainheat.services.dem.state import Particles, Walls
 
     w = packing.walls
-    walls = Walls.box(*w, temperature=(0.0, 0.0, 100.0, 0.0),
+    walls = Walls.box(w[0], w[1], w[2], w[3], temperature=(0.0, 0.0, 100.0, 0.0),
                       fixed_temperature=(False, False, True, False))
     sim = DemSimulation(Particles.at_rest(packing.position, packing.radius, material.density),
                         walls, material, RunSettings(thermal=True, chunk_steps=steps))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -125,9 +126,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     spec, material = packing.spec, packing.spec.material
     k = material.conductivity
     w, h = spec.width, spec.height
-    if settings.nx is None or settings.ny is None:
-        per = max(1, round(8 * w / 2.5384))  # cells per sub-region side, 8 on the paper's box
-        settings = replace(settings, nx=COLUMNS * per, ny=ROWS * per)
+    per = max(1, round(8 * w / 2.5384))  # cells per sub-region side, 8 on the paper's box
+    nx, ny = settings.nx or COLUMNS * per, settings.ny or ROWS * per
+    settings = replace(settings, nx=nx, ny=ny)
     walls = {}
 
     # 3. the local microstructure
@@ -137,14 +138,14 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     walls["subregions"] = time.perf_counter() - t0
 
     # 2. the DEM heat solution, sampled on the FVM grid
-    grid = Grid.uniform(w, h, settings.nx, settings.ny)
+    grid = Grid.uniform(w, h, nx, ny)
     probes = probe_points(w, h, settings)
     probe_cells = np.array([grid.nearest_cell(*p) for p in probes.values()])
     windows = [probe_window_cells(grid, c, settings.probe_window) for c in probe_cells]
     holds = np.bincount(cell_of_disks(packing.position, grid.x_faces, grid.y_faces),
                         minlength=grid.n)
     if any(holds[w].sum() == 0 for w in windows):
-        raise ValueError(f"a probe cell of the {settings.nx} × {settings.ny} grid holds no disk "
+        raise ValueError(f"a probe cell of the {nx} × {ny} grid holds no disk "
                          "centre: the cells are smaller than the disks; use a coarser grid")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
@@ -198,13 +199,16 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     dem_times = heat.times[common]
     alpha = np.mean(k * maps.conductivity[..., 1]) / (
         material.density * material.heat_capacity * (1 - maps.porosity.mean()))
-    resolved_after = float((h / settings.ny) ** 2 / alpha)
+    resolved_after = float((h / ny) ** 2 / alpha)
     late = dem_times >= resolved_after
     dem_series = {"mean": heat.mean[common], **{name: heat.cells[common, c]
                                                 for c, name in enumerate(probes)}}
     dem_fields = {t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
     profiles = profile_cells(grid, probes, h)
-    result_runs, errors, errors_late, profile_rms = {}, {}, {}, {}
+    result_runs: dict[str, dict] = {}
+    errors: dict[str, dict[str, Any]] = {}
+    errors_late: dict[str, dict[str, float]] = {}
+    profile_rms: dict[str, dict] = {}
     for name, run in runs.items():
         arrays = run["arrays"]
         arrays["probes"] = {p: np.mean([arrays["probes"][f"{p}#{k}"] for k in
@@ -232,9 +236,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         run["arrays"]["fields"] = fields
         run["arrays"]["sampled"] = fvm_series
     dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
-    resolution = None
+    resolution: dict[str, Any] | None = None
     if settings.resolution_check:
-        fine = replace(settings, nx=2 * settings.nx, ny=2 * settings.ny,
+        fine = replace(settings, nx=2 * nx, ny=2 * ny,
                        fvm_dt=settings.fvm_dt / 4)
         t0 = time.perf_counter()
         arrays = run_scene(fvm_scene(packing, maps, fine, probes, direct), BASE_SCENE.parent,
@@ -329,7 +333,7 @@ def database_comparison(db_path: Path, maps: SubregionMaps, ml_k: np.ndarray,
         return np.column_stack([np.ones_like(eta), eta, f, eta * eta, eta * f, f * f])
 
     eta, f = maps.porosity.ravel(), maps.scalar_fabric.ravel()
-    out = {"rves": int(len(data["porosity"]) // 2)}
+    out: dict[str, Any] = {"rves": int(len(data["porosity"]) // 2)}
     for c, name in enumerate(("kxx", "kyy")):
         coef, residual, *_ = np.linalg.lstsq(basis(data["porosity"], data["f"]), data[name],
                                              rcond=None)
