@@ -13,17 +13,21 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
+
+Real = float | np.ndarray  # the Eq. 7 stiffnesses also take radius arrays (Python side)
 
 
 @njit(cache=True, inline="always")
-def pair_stiffness(young_modulus: float, r1: float, r2: float) -> float:
-    """Normal stiffness of a disk pair, s_n = 2E r1 r2/(r1 + r2), N/m (Eq. 7)."""
+def pair_stiffness(young_modulus: float, r1: Real, r2: Real) -> Real:
+    """Normal stiffness of a disk pair, s_n = 2E r1 r2/(r1 + r2), N/m (Eq. 7); radii m,
+    scalars in the kernels or arrays on the Python side."""
     return 2.0 * young_modulus * r1 * r2 / (r1 + r2)
 
 
 @njit(cache=True, inline="always")
-def wall_stiffness(young_modulus: float, radius: float, factor: float) -> float:
+def wall_stiffness(young_modulus: float, radius: Real, factor: float) -> Real:
     """Normal stiffness of a disk against a flat wall, s_n = factor·E·r, N/m (Eq. 7; the
     method: factor 2)."""
     return factor * young_modulus * radius

@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import integrate as ig
-from .forces import STATUS_LIST_OVERFLOW, STATUS_NOT_FINITE, STATUS_OK, STATUS_OVERLAP
+from .contact_laws import pair_stiffness, wall_stiffness
+from .forces import STATUS_LIST_OVERFLOW, STATUS_NAMES, STATUS_NOT_FINITE, STATUS_OK, STATUS_OVERLAP
 from .neighbors import build_verlet_list, transfer_history
 from .params import Material, ParameterError, RunSettings
-from .state import Particles, Walls
+from .state import Contacts, Particles, Walls
 from .thermal import conductance_sums, explicit_stable_step
 from .walls import WALL_NAMES, wall_distances
 
@@ -73,17 +74,9 @@ class DemSimulation:
         else:
             self.dt = self.settings.time_step
         self._check_inside_walls()
-        capacity = 8 * n
-        self.start = np.zeros(n + 1, np.int64)
-        self.nbr = np.zeros(capacity, np.int64)
-        self.ft = np.zeros(capacity)
-        self._start_new = np.zeros(n + 1, np.int64)
-        self._nbr_new = np.zeros(capacity, np.int64)
-        self._ft_new = np.zeros(capacity)
-        self._x_build = np.full((n, 2), np.inf)  # forces a build at the first step
+        self.lists = Contacts.empty(n, 8 * n)  # unbuilt: the first step builds it
         self.force = np.zeros((n, 2))
         self.torque = np.zeros(n)
-        self.wall_ft = np.zeros((n, 4))
         self.wall_load = np.zeros(4)
         self._heat_flow = np.zeros(n)
         self._wall_fixed = walls.fixed_temperature.astype(np.int64)
@@ -93,23 +86,24 @@ class DemSimulation:
         self._energy_reference: float | None = None
 
     # ------------------------------------------------------------------ parameters
-    def _parameter_vector(self, thermal_every: int) -> np.ndarray:
+    def _kernel_params(self, thermal_every: int) -> ig.KernelParams:
         m, s = self.material, self.settings
-        p = np.zeros(ig.N_PARAMS)
-        p[ig.P_DT] = self.dt
-        p[ig.P_YOUNG] = m.young_modulus
-        p[ig.P_STIFFNESS_RATIO] = m.stiffness_ratio
-        p[ig.P_FRICTION] = m.friction_coefficient
-        p[ig.P_WALL_FRICTION] = m.wall_friction
-        p[ig.P_DAMPING] = m.damping
-        p[ig.P_DAMP_ROTATION] = 1.0 if s.damp_rotation else 0.0
-        p[ig.P_WALL_FACTOR] = s.wall_stiffness_factor
-        p[ig.P_MAX_OVERLAP] = s.max_overlap_fraction
-        p[ig.P_SKIN] = s.skin
-        p[ig.P_CONDUCTIVITY] = m.conductivity
-        p[ig.P_HEAT_CAPACITY] = m.heat_capacity
-        p[ig.P_THERMAL_EVERY] = thermal_every
-        return p
+        return ig.KernelParams(
+            dt=float(self.dt), young_modulus=m.young_modulus, stiffness_ratio=m.stiffness_ratio,
+            friction=m.friction_coefficient, wall_friction=m.wall_friction, damping=m.damping,
+            damp_rotation=bool(s.damp_rotation), wall_factor=s.wall_stiffness_factor,
+            max_overlap=s.max_overlap_fraction, skin=s.skin, conductivity=m.conductivity,
+            heat_capacity=m.heat_capacity, thermal_every=int(thermal_every))
+
+    def _kernel_state(self) -> ig.KernelState:
+        q, w, c = self.particles, self.walls, self.lists
+        return ig.KernelState(
+            x=q.position, v=q.velocity, omega=q.spin, radius=q.radius, mass=q.mass,
+            inertia=q.inertia, temperature=q.temperature, force=self.force, torque=self.torque,
+            heat_flow=self._heat_flow, start=c.start, nbr=c.nbr, ft=c.ft,
+            start_new=c.start_new, nbr_new=c.nbr_new, ft_new=c.ft_new, x_build=c.x_build,
+            wall_ft=c.wall_ft, wall_pos=w.position, wall_vel=w.velocity,
+            wall_temp=w.temperature, wall_fixed=self._wall_fixed, wall_load=self.wall_load)
 
     def _check_inside_walls(self) -> None:
         x, r, w = self.particles.position, self.particles.radius, self.walls.position
@@ -139,8 +133,8 @@ class DemSimulation:
             self._energy_reference = self.energy()["total"]
         while done < n_steps:
             chunk = min(self.settings.chunk_steps, n_steps - done)
-            p = self._parameter_vector(self.thermal_every() if self.settings.thermal else 0)
-            status = self._advance(chunk, p)
+            p = self._kernel_params(self.thermal_every() if self.settings.thermal else 0)
+            status = ig.advance(chunk, self._kernel_state(), p, self.info)
             did = int(self.info[ig.I_STEPS])
             done += did
             self.steps += did
@@ -148,7 +142,9 @@ class DemSimulation:
             if progress is not None:
                 progress(did)
             if status == STATUS_LIST_OVERFLOW:
-                self._regrow(int(self.info[ig.I_NEEDED]))
+                needed = int(self.info[ig.I_NEEDED])
+                log.debug("contact list overflow: %d entries needed, regrow", needed)
+                self.lists.regrow(needed)
                 report.regrows += 1
                 continue
             if status != STATUS_OK:
@@ -163,31 +159,14 @@ class DemSimulation:
         report.wall_time = time.perf_counter() - t0
         return report
 
-    def _advance(self, n_steps: int, p: np.ndarray) -> int:
-        q, w = self.particles, self.walls
-        return ig.advance(
-            n_steps, q.position, q.velocity, q.spin, q.radius, q.mass, q.inertia, self.force,
-            self.torque, self.start, self.nbr, self.ft, self._start_new, self._nbr_new,
-            self._ft_new, self._x_build, w.position, w.velocity, self.wall_ft, self.wall_load,
-            q.temperature, self._heat_flow, w.temperature, self._wall_fixed, p, self.info)
-
-    def _regrow(self, needed: int) -> None:
-        capacity = int(1.5 * needed) + 16
-        log.debug("contact list overflow: %d entries needed, regrow to %d", needed, capacity)
-        self._nbr_new = np.zeros(capacity, np.int64)
-        self._ft_new = np.zeros(capacity)
-        nbr, ft = np.zeros(capacity, np.int64), np.zeros(capacity)
-        used = int(self.start[-1])
-        nbr[:used], ft[:used] = self.nbr[:used], self.ft[:used]
-        self.nbr, self.ft = nbr, ft
-
     def thermal_every(self) -> int:
         """Mechanical steps per explicit heat step: thermal_safety × stable heat step / dt."""
         q = self.particles
-        if not np.isfinite(self._x_build[0, 0]):
+        if not self.lists.built:
             self.rebuild_list()
         sums = np.zeros(q.n)
-        conductance_sums(q.position, q.radius, self.start, self.nbr, self.material.conductivity,
+        conductance_sums(q.position, q.radius, self.lists.start, self.lists.nbr,
+                         self.material.conductivity,
                          self.walls.position, self._wall_fixed, sums)
         stable = explicit_stable_step(q.mass * self.material.heat_capacity, sums)
         if not np.isfinite(stable):
@@ -196,17 +175,17 @@ class DemSimulation:
 
     def rebuild_list(self) -> None:
         """Build the Verlet list now (zero steps advanced), regrowing until it fits."""
+        c = self.lists
         while True:
             needed = build_verlet_list(self.particles.position, self.particles.radius,
-                                       self.settings.skin, self._start_new, self._nbr_new)
-            if needed <= self._nbr_new.shape[0]:
+                                       self.settings.skin, c.start_new, c.nbr_new)
+            if needed <= c.capacity:
                 break
-            self._regrow(needed)
-        transfer_history(self.start, self.nbr, self.ft, self._start_new, self._nbr_new,
-                         self._ft_new)
-        self.start[:] = self._start_new
-        self.nbr[:needed], self.ft[:needed] = self._nbr_new[:needed], self._ft_new[:needed]
-        self._x_build[:] = self.particles.position
+            c.regrow(needed)
+        transfer_history(c.start, c.nbr, c.ft, c.start_new, c.nbr_new, c.ft_new)
+        c.start[:] = c.start_new
+        c.nbr[:needed], c.ft[:needed] = c.nbr_new[:needed], c.ft_new[:needed]
+        c.x_build[:] = self.particles.position
 
     # ------------------------------------------------------------------ guards
     def _describe_failure(self, status: int) -> str:
@@ -220,7 +199,7 @@ class DemSimulation:
             return (f"overlap with {what} above max_overlap_fraction="
                     f"{self.settings.max_overlap_fraction} of the smaller radius {at}: the "
                     "time step may be too large or the compression too fast")
-        return f"kernel status {status} {at}"
+        return f"kernel status {STATUS_NAMES.get(status, status)} {at}"
 
     def _check_energy(self) -> None:
         energy = self.energy()["total"]
@@ -239,19 +218,17 @@ class DemSimulation:
     # ------------------------------------------------------------------ views
     def list_pairs(self) -> np.ndarray:
         """Candidate pairs of the current Verlet list, int64 [m, 2] (i < j)."""
-        counts = np.diff(self.start)
-        i = np.repeat(np.arange(self.particles.n), counts)
-        return np.column_stack([i, self.nbr[: self.start[-1]]])
+        return self.lists.pairs()
 
     def contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Disk pairs in contact (int64 [m, 2]) and their tangential forces (N, [m])."""
-        if not np.isfinite(self._x_build[0, 0]):
+        if not self.lists.built:
             self.rebuild_list()
         pairs = self.list_pairs()
         x, r = self.particles.position, self.particles.radius
         d = np.hypot(*(x[pairs[:, 1]] - x[pairs[:, 0]]).T)
         touching = d < r[pairs[:, 0]] + r[pairs[:, 1]]
-        return pairs[touching], self.ft[: self.start[-1]][touching]
+        return pairs[touching], self.lists.ft[: self.lists.start[-1]][touching]
 
     def conductance_graph(self):
         """The frozen conductance graph of the current state (Eq. 11), for
@@ -274,15 +251,15 @@ class DemSimulation:
         x, r = q.position, q.radius
         i, j = pairs[:, 0], pairs[:, 1]
         d = np.hypot(*(x[j] - x[i]).T)
-        sn = 2.0 * m.young_modulus * r[i] * r[j] / (r[i] + r[j])
+        sn = pair_stiffness(m.young_modulus, r[i], r[j])
         elastic = 0.5 * np.sum(sn * (r[i] + r[j] - d) ** 2)
         if m.stiffness_ratio > 0:
             elastic += 0.5 * np.sum(ft**2 / (m.stiffness_ratio * sn))
         w = self.walls.position
         h = wall_distances(x, w)
         overlap = np.maximum(r[:, None] - h, 0.0)
-        elastic += 0.5 * np.sum(self.settings.wall_stiffness_factor * m.young_modulus
-                                * r[:, None] * overlap**2)
+        s_wall = wall_stiffness(m.young_modulus, r[:, None], self.settings.wall_stiffness_factor)
+        elastic += 0.5 * np.sum(s_wall * overlap**2)
         kinetic = 0.5 * float(np.sum(q.mass * np.sum(q.velocity**2, axis=1)))
         rotational = 0.5 * float(np.sum(q.inertia * q.spin**2))
         return {"kinetic": kinetic, "rotational": rotational, "elastic": float(elastic),

@@ -15,6 +15,8 @@ STATUS_OK = 0
 STATUS_LIST_OVERFLOW = 1
 STATUS_NOT_FINITE = 2
 STATUS_OVERLAP = 3
+STATUS_NAMES = {STATUS_OK: "ok", STATUS_LIST_OVERFLOW: "contact list overflow",
+                STATUS_NOT_FINITE: "non-finite state", STATUS_OVERLAP: "overlap above the guard"}
 
 
 @njit(cache=True)

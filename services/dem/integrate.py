@@ -9,10 +9,12 @@ at half steps, ``v^{n+1/2} = v^{n−1/2} + dt (f^n + f_d^n)/m`` and
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from .contact_laws import damping_factor, pair_stiffness, wall_stiffness
 from .forces import (
     STATUS_LIST_OVERFLOW,
     STATUS_NOT_FINITE,
@@ -25,21 +27,53 @@ from .params import Material
 from .thermal import accumulate_heat_flows
 from .walls import wall_forces_on
 
-# Slots of the float parameter vector ``p`` handed to :func:`advance`.
-P_DT = 0
-P_YOUNG = 1
-P_STIFFNESS_RATIO = 2
-P_FRICTION = 3
-P_WALL_FRICTION = 4
-P_DAMPING = 5
-P_DAMP_ROTATION = 6
-P_WALL_FACTOR = 7
-P_MAX_OVERLAP = 8
-P_SKIN = 9
-P_CONDUCTIVITY = 10
-P_HEAT_CAPACITY = 11
-P_THERMAL_EVERY = 12
-N_PARAMS = 13
+
+class KernelParams(NamedTuple):
+    """The scalars of one :func:`advance` call, by name (SI units)."""
+
+    dt: float  # s
+    young_modulus: float  # E, Pa (Eq. 7)
+    stiffness_ratio: float  # ν = s_t/s_n (Eq. 8)
+    friction: float  # tan φ between disks (Eq. 6)
+    wall_friction: float  # Coulomb coefficient at the walls
+    damping: float  # μ of Eq. 9
+    damp_rotation: bool  # Eq. 9's damping on the torque too
+    wall_factor: float  # wall s_n = factor · E · r
+    max_overlap: float  # blow-up guard, fraction of the smaller radius
+    skin: float  # Verlet skin, m
+    conductivity: float  # k, W/(m·K) (Eq. 11)
+    heat_capacity: float  # cp, J/(kg·K)
+    thermal_every: int  # explicit heat step every that many steps; 0: no heat
+
+
+class KernelState(NamedTuple):
+    """Every array :func:`advance` reads or writes, by name (shapes and units as in
+    :class:`.state.Particles`, :class:`.state.Walls` and :class:`.state.Contacts`)."""
+
+    x: np.ndarray  # m, [n, 2]
+    v: np.ndarray  # m/s, [n, 2]
+    omega: np.ndarray  # rad/s, [n]
+    radius: np.ndarray  # m, [n]
+    mass: np.ndarray  # kg, [n]
+    inertia: np.ndarray  # kg·m², [n]
+    temperature: np.ndarray  # K, [n]
+    force: np.ndarray  # N, [n, 2], out
+    torque: np.ndarray  # N·m, [n], out
+    heat_flow: np.ndarray  # W, [n], work
+    start: np.ndarray  # the half list and its history (Contacts)
+    nbr: np.ndarray
+    ft: np.ndarray
+    start_new: np.ndarray
+    nbr_new: np.ndarray
+    ft_new: np.ndarray
+    x_build: np.ndarray
+    wall_ft: np.ndarray  # N, [n, 4]
+    wall_pos: np.ndarray  # m, [4]
+    wall_vel: np.ndarray  # m/s, [4]
+    wall_temp: np.ndarray  # K, [4]
+    wall_fixed: np.ndarray  # int64 [4]
+    wall_load: np.ndarray  # N, [4], out
+
 
 # Slots of the int64 ``info`` vector.
 I_STATUS = 0
@@ -68,8 +102,8 @@ def critical_time_step(material: Material, r_min: float, r_max: float,
     rod_mass = material.density * np.pi
     m1, m2 = rod_mass * r1**2, rod_mass * r2**2
     m_pair = m1 * m2 / (m1 + m2)
-    s_pair = 2.0 * material.young_modulus * r1 * r2 / (r1 + r2)
-    s_wall = wall_stiffness_factor * material.young_modulus * radii
+    s_pair = pair_stiffness(material.young_modulus, r1, r2)
+    s_wall = wall_stiffness(material.young_modulus, radii, wall_stiffness_factor)
     m_wall = rod_mass * radii**2
     spring = max(1.0, 3.0 * material.stiffness_ratio)
     omega2 = spring * max(np.max(s_pair / m_pair), np.max(s_wall / m_wall))
@@ -77,42 +111,49 @@ def critical_time_step(material: Material, r_min: float, r_max: float,
 
 
 @njit(cache=True)
-def advance(n_steps, x, v, omega, radius, mass, inertia, force, torque, start, nbr, ft,
-            start_new, nbr_new, ft_new, x_build, wall_pos, wall_vel, wall_ft, wall_load,
-            temperature, heat_flow, wall_temp, wall_fixed, p, info):
+def advance(n_steps, state, p, info):
     """Advance the packing by up to ``n_steps`` mechanical steps in one compiled call.
 
     Per step: rebuild the Verlet list if a disk has moved more than half the skin (history
     carried by pair key), pair forces (Eq. 5–8), wall forces, Eq. 9 damping, leapfrog kick and
-    drift, wall motion, and — if ``p[P_THERMAL_EVERY] > 0`` — the explicit heat update
+    drift, wall motion, and — if ``p.thermal_every > 0`` — the explicit heat update
     (Eq. 10–11) every that many steps with the heat step ``that × dt``.
 
-    All arrays are updated in place (shapes as in :class:`.state.Particles`, ``.Walls`` and
-    ``.Contacts``). ``info[I_STEPS]`` returns the steps done. Returns a status: STATUS_OK,
+    ``state`` is a :class:`KernelState` (arrays updated in place), ``p`` a
+    :class:`KernelParams`. ``info[I_STEPS]`` returns the steps done. Returns a status: STATUS_OK,
     STATUS_LIST_OVERFLOW (the list needs ``info[I_NEEDED]`` entries; state is consistent,
     regrow and call again), STATUS_NOT_FINITE or STATUS_OVERLAP (blow-up: ``info`` names the
     disk and the other body, −1 for a wall).
     """
+    x, v, omega, radius = state.x, state.v, state.omega, state.radius
+    mass, inertia, temperature = state.mass, state.inertia, state.temperature
+    force, torque, heat_flow = state.force, state.torque, state.heat_flow
+    start, nbr, ft = state.start, state.nbr, state.ft
+    start_new, nbr_new, ft_new = state.start_new, state.nbr_new, state.ft_new
+    x_build = state.x_build
+    wall_ft, wall_pos, wall_vel = state.wall_ft, state.wall_pos, state.wall_vel
+    wall_temp, wall_fixed, wall_load = state.wall_temp, state.wall_fixed, state.wall_load
     n = x.shape[0]
-    dt = p[P_DT]
-    young = p[P_YOUNG]
-    nu = p[P_STIFFNESS_RATIO]
-    mu_f = p[P_FRICTION]
-    mu_w = p[P_WALL_FRICTION]
-    damping = p[P_DAMPING]
-    damp_rotation = p[P_DAMP_ROTATION] != 0.0
-    wall_factor = p[P_WALL_FACTOR]
-    max_overlap = p[P_MAX_OVERLAP]
-    half_skin2 = 0.25 * p[P_SKIN] * p[P_SKIN]
-    conductivity = p[P_CONDUCTIVITY]
-    heat_capacity = p[P_HEAT_CAPACITY]
-    thermal_every = int(p[P_THERMAL_EVERY])
+    dt = p.dt
+    young = p.young_modulus
+    nu = p.stiffness_ratio
+    mu_f = p.friction
+    mu_w = p.wall_friction
+    damping = p.damping
+    damp_rotation = p.damp_rotation
+    wall_factor = p.wall_factor
+    max_overlap = p.max_overlap
+    skin = p.skin
+    half_skin2 = 0.25 * skin * skin
+    conductivity = p.conductivity
+    heat_capacity = p.heat_capacity
+    thermal_every = p.thermal_every
     worst_disp2 = max_displacement_sq(x, x_build)
     info[I_STATUS] = STATUS_OK
     for step in range(n_steps):
         info[I_STEPS] = step
         if worst_disp2 > half_skin2:
-            needed = build_verlet_list(x, radius, p[P_SKIN], start_new, nbr_new)
+            needed = build_verlet_list(x, radius, skin, start_new, nbr_new)
             if needed > nbr_new.shape[0]:
                 info[I_STATUS] = STATUS_LIST_OVERFLOW
                 info[I_NEEDED] = needed
@@ -150,11 +191,10 @@ def advance(n_steps, x, v, omega, radius, mass, inertia, force, torque, start, n
             vx = v[i, 0]
             vy = v[i, 1]
             if damping > 0.0:
-                speed = math.sqrt(vx * vx + vy * vy)
-                if speed > 0.0:
-                    c = damping * math.sqrt(fx * fx + fy * fy) / speed
-                    fx -= c * vx
-                    fy -= c * vy
+                c = damping_factor(damping, math.sqrt(fx * fx + fy * fy),
+                                   math.sqrt(vx * vx + vy * vy))
+                fx -= c * vx
+                fy -= c * vy
                 if damp_rotation and omega[i] != 0.0:
                     tq -= damping * abs(tq) * math.copysign(1.0, omega[i])
             vx += dt * fx / mass[i]

@@ -95,3 +95,55 @@ class Walls:
 
     def copy(self) -> Walls:
         return Walls(*(np.array(getattr(self, f)) for f in self.__dataclass_fields__))
+
+
+@dataclass
+class Contacts:
+    """The Verlet half list with the contact history, fixed capacity (docs/method.md §2).
+
+    ``start`` [n + 1] and ``nbr`` [capacity] are the list in CSR form (pairs i < j), ``ft`` the
+    tangential spring of each entry, N; the ``*_new`` arrays are the kernel's scratch for a
+    rebuild, which carries the history across by pair key; ``x_build`` the positions at the
+    last build, m, [n, 2] (inf: build at the next step); ``wall_ft`` the tangential spring of
+    each disk at each wall, N, [n, 4]. On overflow the kernel reports the entries it needs and
+    :meth:`regrow` makes room, never truncating.
+    """
+
+    start: np.ndarray
+    nbr: np.ndarray
+    ft: np.ndarray
+    start_new: np.ndarray
+    nbr_new: np.ndarray
+    ft_new: np.ndarray
+    x_build: np.ndarray
+    wall_ft: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int, capacity: int) -> Contacts:
+        return cls(start=np.zeros(n + 1, np.int64), nbr=np.zeros(capacity, np.int64),
+                   ft=np.zeros(capacity), start_new=np.zeros(n + 1, np.int64),
+                   nbr_new=np.zeros(capacity, np.int64), ft_new=np.zeros(capacity),
+                   x_build=np.full((n, 2), np.inf), wall_ft=np.zeros((n, 4)))
+
+    @property
+    def capacity(self) -> int:
+        return self.nbr.shape[0]
+
+    @property
+    def built(self) -> bool:
+        return bool(np.isfinite(self.x_build[0, 0]))
+
+    def regrow(self, needed: int) -> None:
+        """Room for at least ``needed`` entries (1.5 × + 16), keeping the entries in use."""
+        capacity = int(1.5 * needed) + 16
+        used = int(self.start[-1])
+        nbr, ft = np.zeros(capacity, np.int64), np.zeros(capacity)
+        nbr[:used], ft[:used] = self.nbr[:used], self.ft[:used]
+        self.nbr, self.ft = nbr, ft
+        self.nbr_new, self.ft_new = np.zeros(capacity, np.int64), np.zeros(capacity)
+
+    def pairs(self) -> np.ndarray:
+        """Candidate pairs of the current list, int64 [m, 2] (i < j)."""
+        counts = np.diff(self.start)
+        i = np.repeat(np.arange(self.start.shape[0] - 1), counts)
+        return np.column_stack([i, self.nbr[: self.start[-1]]])

@@ -68,12 +68,13 @@ def run_dem_benchmark(steps: int | None = None, packing: np.ndarray | None = Non
         done += report.steps
         builds += report.rebuilds
         f, t, info = np.zeros_like(sim.force), np.zeros_like(sim.torque), np.zeros(8, np.int64)
-        args = (q.position, q.velocity, q.spin, q.radius, sim.start, sim.nbr, sim.ft,
+        c = sim.lists
+        args = (q.position, q.velocity, q.spin, q.radius, c.start, c.nbr, c.ft,
                 m.young_modulus, m.stiffness_ratio, m.friction_coefficient, sim.dt,
                 settings.max_overlap_fraction, f, t, info)
         _repeat_pair_forces(1, *args)
         pair_time += k * _time(_repeat_pair_forces, repeats, *args) / repeats
-        start, nbr = np.zeros_like(sim.start), np.zeros_like(sim.nbr)
+        start, nbr = np.zeros_like(sim.lists.start), np.zeros_like(sim.lists.nbr)
         build_args = (q.position, q.radius, settings.skin, start, nbr)
         build_time += report.rebuilds * _time(_repeat_builds, 20, *build_args) / 20
     pairs, _ = sim.contacts()
@@ -170,7 +171,7 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
 
     sums = np.zeros(particles.n)
     fixed = walls.fixed_temperature.astype(np.int64)
-    conductance_sums(particles.position, particles.radius, sim.start, sim.nbr,
+    conductance_sums(particles.position, particles.radius, sim.lists.start, sim.lists.nbr,
                      material.conductivity, walls.position, fixed, sums)
     dt_explicit = 0.5 * explicit_stable_step(particles.mass * material.heat_capacity, sums)
     steps = int(np.ceil(explicit_window / dt_explicit))
@@ -178,7 +179,7 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     t_explicit_state = np.zeros(particles.n)
     t0 = time.perf_counter()
     integrate_explicit_heat(steps, dt_explicit, particles.position, particles.radius,
-                            particles.mass, material.heat_capacity, sim.start, sim.nbr,
+                            particles.mass, material.heat_capacity, sim.lists.start, sim.lists.nbr,
                             t_explicit_state, material.conductivity, walls.position,
                             walls.temperature, fixed, np.zeros(particles.n))
     t_explicit = time.perf_counter() - t0

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..dem.contact_laws import pair_stiffness
 from ..dem.driver import DemSimulation
 from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.thermal import overlap_chords
@@ -175,7 +176,7 @@ def equilibrium_ratios(sim: DemSimulation) -> tuple[float, float]:
         return math.inf, math.inf
     i, j = pairs[:, 0], pairs[:, 1]
     d = np.hypot(*(q.position[j] - q.position[i]).T)
-    sn = 2 * m.young_modulus * q.radius[i] * q.radius[j] / (q.radius[i] + q.radius[j])
+    sn = pair_stiffness(m.young_modulus, q.radius[i], q.radius[j])
     mean_normal = float(np.mean(sn * (q.radius[i] + q.radius[j] - d)))
     unbalanced = float(np.mean(np.hypot(sim.force[:, 0], sim.force[:, 1])))
     return kinetic / elastic, unbalanced / mean_normal

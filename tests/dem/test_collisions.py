@@ -27,7 +27,7 @@ def _record(sim, steps):
     def after_step(_):
         x, r = sim.particles.position, sim.particles.radius
         overlap = r[0] + r[1] - np.linalg.norm(x[1] - x[0])
-        f_t = float(sim.ft[0]) if sim.start[-1] else 0.0
+        f_t = float(sim.lists.ft[0]) if sim.lists.start[-1] else 0.0
         f_n = math.sqrt(max(float(np.sum(sim.force[0] ** 2)) - f_t * f_t, 0.0))
         rows.append((overlap, f_t, f_n))
 

@@ -73,7 +73,7 @@ def test_list_overflow_regrows_and_gives_the_same_run(rng):
     reference = simulation(x, r, velocity=velocity, material=Material(damping=0.1))
     reference.run(500)
     small = simulation(x, r, velocity=velocity, material=Material(damping=0.1))
-    small._regrow(2)  # capacity 19 entries, far below the ~70 this packing lists
+    small.lists.regrow(2)  # capacity 19 entries, far below the ~70 this packing lists
     report = small.run(500)
     assert report.regrows >= 1
     assert np.array_equal(small.particles.position, reference.particles.position)

@@ -114,11 +114,12 @@ def _explicit(sim, t_end, fraction):
     q, w = sim.particles, sim.walls
     fixed = w.fixed_temperature.astype(np.int64)
     sums = np.zeros(q.n)
-    conductance_sums(q.position, q.radius, sim.start, sim.nbr, K, w.position, fixed, sums)
+    conductance_sums(q.position, q.radius, sim.lists.start, sim.lists.nbr, K, w.position, fixed,
+                     sums)
     steps = int(np.ceil(t_end / (fraction * explicit_stable_step(q.mass * CP, sums))))
     temperature = np.zeros(q.n)
-    integrate_explicit_heat(steps, t_end / steps, q.position, q.radius, q.mass, CP, sim.start,
-                            sim.nbr, temperature, K, w.position, w.temperature, fixed,
+    integrate_explicit_heat(steps, t_end / steps, q.position, q.radius, q.mass, CP, sim.lists.start,
+                            sim.lists.nbr, temperature, K, w.position, w.temperature, fixed,
                             np.zeros(q.n))
     return temperature
 
