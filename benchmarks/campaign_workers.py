@@ -13,9 +13,9 @@ from pathlib import Path
 from _tables import replace_section
 
 from grainheat.db.store import Store
+from grainheat.services.executor import make_executor
 from grainheat.services.worker.campaign import Campaign
 from grainheat.services.worker.coordinator import run_campaign
-from grainheat.services.worker.executor import make_executor
 
 ROOT = Path(__file__).resolve().parents[1]
 

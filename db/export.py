@@ -6,6 +6,7 @@ Rows keep the RVE key, so a train/validation split can keep a twin with its RVE.
 """
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 from pathlib import Path
@@ -51,12 +52,12 @@ def export(store: Store, path: Path, fmt: str, augment: str | None = "rot90") ->
     if fmt == "npz":
         np.savez_compressed(path, **data)
     elif fmt == "csv":
-        header = ",".join(("key", "rotation", *COLUMNS))
-        with path.open("w") as f:
-            f.write(header + "\n")
-            for i in range(len(data["key"])):
-                f.write(",".join([str(data["key"][i]), str(int(data["rotation"][i]))]
-                                 + [repr(float(data[c][i])) for c in COLUMNS]) + "\n")
+        with path.open("w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(("key", "rotation", *COLUMNS))
+            for i in range(len(data["key"])):  # repr: the shortest text that reads back exact
+                writer.writerow([data["key"][i], int(data["rotation"][i]),
+                                 *(repr(float(data[c][i])) for c in COLUMNS)])
     else:
         raise ValueError(f"format must be csv or npz, got {fmt!r}")
     return {"path": str(path), "rows": int(len(data["key"])), "rves": len(set(data["key"])),

@@ -8,7 +8,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # lower number = lower layer; a module may import its own layer and the ones below
 LAYERS = {"services.dem": 0, "services.rve": 1, "db": 2, "services.worker": 3,
           "services.training": 3, "services.inference": 4, "clients": 5}
-LEAVES = {"services.cli_common", "services.toml_config"}  # importable by all, import nothing
+# leaves: importable by all, they import nothing of grainheat
+LEAVES = {"services.cli_common", "services.toml_config", "services.executor"}
 TOPS = ("services", "clients", "db")
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit
+from scipy.sparse import csgraph
 
 from .contact_laws import overlap_chord, pipe_conductance, wall_chord
 from .walls import centre_to_wall, wall_distances
@@ -185,12 +186,12 @@ class FrozenNetwork:
         n = graph.n
         i, j = graph.pairs[:, 0], graph.pairs[:, 1]
         g = graph.pair_conductance
-        diag = np.bincount(i, g, n) + np.bincount(j, g, n)
+        adjacency = sp.coo_matrix((np.concatenate([g, g]), (np.concatenate([i, j]),
+                                                             np.concatenate([j, i]))),
+                                  shape=(n, n)).tocsr()
         wall_diag = np.bincount(graph.wall_links[:, 0], graph.wall_conductance, n)
-        self.laplacian = sp.csc_matrix(
-            (np.concatenate([-g, -g, diag + wall_diag]),
-             (np.concatenate([i, j, np.arange(n)]), np.concatenate([j, i, np.arange(n)]))),
-            shape=(n, n))
+        # the weighted graph Laplacian of the pairs, plus the walls on the diagonal
+        self.laplacian = (csgraph.laplacian(adjacency) + sp.diags(wall_diag)).tocsc()
         self.source = np.bincount(
             graph.wall_links[:, 0],
             graph.wall_conductance * graph.wall_temperature[graph.wall_links[:, 1]], n)

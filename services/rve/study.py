@@ -9,24 +9,18 @@ from __future__ import annotations
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from concurrent.futures import as_completed
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from ..executor import make_executor
 from .figures import plot_representativeness, plot_roses, rose_histogram
 from .protocol import ProtocolSettings, RveSpec, run_rve
 
 ROSE_BINS = 18
 ROSE_PARTICLES = (100, 300, 500, 1000, 1500)
-
-
-def _single_thread() -> None:
-    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
 
 
 def _job(spec_json: str) -> dict:
@@ -53,8 +47,7 @@ def representativeness(particles: list[int], seeds: int, porosity: float, out: P
     t0 = time.perf_counter()
     runs: list[dict] = []
     failures: list[dict] = []
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
-                             initializer=_single_thread) as pool:
+    with make_executor(workers) as (pool, _):
         futures = {pool.submit(_job, s.model_dump_json()): s for s in specs}
         with tqdm(total=len(futures), desc="representativeness", unit="rve") as bar:
             for future in as_completed(futures):

@@ -22,11 +22,9 @@ class ModelFileError(ValueError):
 
 
 def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
+    """sha256 of a file's bytes, read in chunks (hashlib.file_digest)."""
     with Path(path).open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 @dataclass(frozen=True)

@@ -65,8 +65,9 @@ def cmd_plan(args: argparse.Namespace) -> dict:
 def cmd_run(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
 
+    from grainheat.services.executor import make_executor
+
     from .coordinator import run_campaign
-    from .executor import make_executor
 
     if args.max_attempts < 1 or (args.workers is not None and args.workers < 1):
         raise ValueError("need --max-attempts >= 1 and --workers >= 1")

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from grainheat.db.store import Store
+from grainheat.services.executor import make_executor
 from grainheat.services.worker.coordinator import run_campaign
-from grainheat.services.worker.executor import make_executor
 from tests.fvm.test_scene_and_coupling import OPENFOAM
 from tests.worker.conftest import small_campaign  # noqa: F401 - a fixture, used by name
 from tests.worker.test_campaign import _check_complete

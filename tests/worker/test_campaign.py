@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from grainheat.db.store import Store
+from grainheat.services.executor import make_executor
 from grainheat.services.worker.campaign import PRESETS, Campaign, CampaignError, load_campaign
 from grainheat.services.worker.coordinator import run_campaign
-from grainheat.services.worker.executor import make_executor
 
 
 def test_paper_preset_is_17_porosities_by_8_ratios_with_distinct_seeds():

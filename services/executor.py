@@ -1,4 +1,5 @@
-"""Where RVE jobs run: an executor, local processes by default or a Dask cluster.
+"""Where RVE jobs run: an executor, local processes by default or a Dask cluster (a leaf
+module: the worker's campaigns and the RVE representativeness study share it).
 
 Both are ``concurrent.futures.Executor`` (Dask through ``Client.get_executor()``), so the
 coordinator has one code path (STYLE.md practice 9). Each local process runs one job at a
