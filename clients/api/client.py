@@ -5,17 +5,34 @@ and 503; the binary body chosen by itself for batches of ``binary_from`` items o
 """
 from __future__ import annotations
 
-import asyncio
-import time
 from dataclasses import dataclass
 
 import httpx
 import numpy as np
+from tenacity import (
+    AsyncRetrying,
+    Retrying,
+    retry_if_exception_type,
+    retry_if_result,
+    stop_after_attempt,
+    wait_exponential,
+)
 
 from grainheat.services.inference.schemas import BINARY, decode_binary
 
 RETRYABLE = (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError,
              httpx.ConnectTimeout)
+
+
+def _retry_policy(retries: int, backoff: float) -> dict:
+    """Retry connection failures and 503s (the service is starting or swapping its model),
+    waiting backoff · 2^k s before try k + 1; after the last try, the last response is returned
+    or the last error raised (tenacity)."""
+    return {"stop": stop_after_attempt(retries + 1),
+            "wait": wait_exponential(multiplier=backoff),
+            "retry": (retry_if_exception_type(RETRYABLE)
+                      | retry_if_result(lambda response: response.status_code == 503)),
+            "retry_error_callback": lambda state: state.outcome.result()}
 
 
 class ApiError(RuntimeError):
@@ -92,16 +109,8 @@ class ConductivityClient:
         self.close()
 
     def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
-        for attempt in range(self.retries + 1):
-            try:
-                response = self.http.request(method, url, **kwargs)
-                if response.status_code != 503 or attempt == self.retries:
-                    return response
-            except RETRYABLE:
-                if attempt == self.retries:
-                    raise
-            time.sleep(self.backoff * 2**attempt)
-        raise AssertionError("unreachable")
+        retrying = Retrying(**_retry_policy(self.retries, self.backoff))
+        return retrying(self.http.request, method, url, **kwargs)
 
     def conductivity(self, porosity, fabric, k, outside: str = "extrapolate") -> Answer:
         """K for each item: ``fabric`` is f [n] or (Fxx, Fyy, Fxy) [n, 3]; k scalar or [n]."""
@@ -140,16 +149,8 @@ class AsyncConductivityClient:
         await self.aclose()
 
     async def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
-        for attempt in range(self.retries + 1):
-            try:
-                response = await self.http.request(method, url, **kwargs)
-                if response.status_code != 503 or attempt == self.retries:
-                    return response
-            except RETRYABLE:
-                if attempt == self.retries:
-                    raise
-            await asyncio.sleep(self.backoff * 2**attempt)
-        raise AssertionError("unreachable")
+        retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff))
+        return await retrying(self.http.request, method, url, **kwargs)
 
     async def conductivity(self, porosity, fabric, k, outside: str = "extrapolate") -> Answer:
         kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)

@@ -1,20 +1,23 @@
-"""Typed service settings, checked at start-up (STYLE.md practice 11)."""
+"""Typed service settings, checked at start-up: from keyword values (the ``serve`` flags)
+first, then the environment (``GRAINHEAT_<FIELD>``, e.g. ``GRAINHEAT_API_TOKEN``), then the
+defaults (pydantic-settings)."""
 from __future__ import annotations
 
 import ipaddress
-import os
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AliasChoices, Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
-class ServiceSettings(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class ServiceSettings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GRAINHEAT_", frozen=True, extra="forbid")
 
     model_path: Path = Field(description="the .onnx file; its card must sit beside it")
     host: str = Field("127.0.0.1", description="bind address")
     port: int = Field(8000, ge=0, le=65535)
-    token: str | None = Field(None, description="API token (GRAINHEAT_API_TOKEN)")
+    token: str | None = Field(None, description="API token (GRAINHEAT_API_TOKEN)",
+                              validation_alias=AliasChoices("token", "GRAINHEAT_API_TOKEN"))
     max_items: int = Field(1_000_000, ge=1, description="largest batch")
     max_body_bytes: int = Field(64 * 1024 * 1024, ge=1024, description="largest request body")
 
@@ -25,10 +28,15 @@ class ServiceSettings(BaseModel):
                              "GRAINHEAT_API_TOKEN")
         return self
 
+    @field_validator("token", mode="before")
+    @classmethod
+    def _empty_token_is_none(cls, value):
+        return value or None
+
     @classmethod
     def from_env(cls, **values) -> ServiceSettings:
-        token = values.pop("token", None) or os.environ.get("GRAINHEAT_API_TOKEN") or None
-        return cls(token=token, **values)
+        """The given values, and the environment for the others."""
+        return cls(**values)
 
 
 def _is_loopback(host: str) -> bool:
