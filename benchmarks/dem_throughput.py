@@ -4,8 +4,7 @@ Runs ``grainheat bench dem --packing <anchor packing.csv> --json`` and LAMMPS
 (``lmp -in in.compress2d -var nsteps -1``, one rank) alternately, ``--repeats`` times each,
 and prints (and with ``--write`` puts into BENCHMARKS.md) the medians and their ratio.
 
-    # DIR: the LAMMPS peer-baseline scene (packing.csv, lammps/)
-    python benchmarks/dem_throughput.py --anchors DIR --repeats 3 --write
+    python benchmarks/dem_throughput.py --repeats 3 --write   # peer inputs: benchmarks/peers/dem
 """
 from __future__ import annotations
 
@@ -50,7 +49,7 @@ def run_lammps(anchor: Path) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--anchors", type=Path, default=ROOT.parent / "shared/anchors/dem")
+    parser.add_argument("--anchors", type=Path, default=ROOT / "benchmarks" / "peers" / "dem")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--write", action="store_true", help="update BENCHMARKS.md")
     args = parser.parse_args()

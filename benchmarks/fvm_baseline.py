@@ -50,7 +50,7 @@ def _foam(cmd: str, case: Path) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--anchors", type=Path, default=ROOT.parent / "shared/anchors/fvm")
+    parser.add_argument("--anchors", type=Path, default=ROOT / "benchmarks" / "peers" / "fvm")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()
