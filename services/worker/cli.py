@@ -95,7 +95,9 @@ def cmd_status(args: argparse.Namespace) -> dict:
 
 def cmd_worker(args: argparse.Namespace) -> dict:
     """Replace this process by ``dask worker`` with one thread per process."""
-    os.environ.update({"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"})
+    from grainheat.services.executor import single_thread
+
+    single_thread()  # the same one-thread set-up as the local processes
     argv = [sys.executable, "-m", "distributed.cli.dask_worker", args.scheduler,
             "--nthreads", "1", "--nworkers", str(args.nworkers), "--no-dashboard"]
     os.execv(sys.executable, argv)

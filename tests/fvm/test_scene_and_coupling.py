@@ -14,7 +14,7 @@ from grainheat.clients.fvm.scene import SceneError, load_scene, run_scene
 from grainheat.clients.fvm.solver import TransientSolver
 
 SCENES = Path(__file__).resolve().parents[2] / "clients" / "scenes"
-# ../shared/anchors/fvm/README.md: OpenFOAM laplacianFoam at tol 1e-12 (6 decimals given)
+# benchmarks/peers/fvm/README.md: OpenFOAM laplacianFoam at tol 1e-12 (6 decimals given)
 OPENFOAM = {500: (52.606141, 30.224545), 1000: (72.397723, 59.195737),
             2000: (90.608578, 86.115908), 5000: (99.630070, 99.453103)}
 
