@@ -191,10 +191,11 @@ def advance(n_steps, state, p, info):
             vx = v[i, 0]
             vy = v[i, 1]
             if damping > 0.0:
-                c = damping_factor(damping, math.sqrt(fx * fx + fy * fy),
-                                   math.sqrt(vx * vx + vy * vy))
-                fx -= c * vx
-                fy -= c * vy
+                speed = math.sqrt(vx * vx + vy * vy)
+                if speed > 0.0:  # tested here too: the loop stays branch-light (measured)
+                    c = damping_factor(damping, math.sqrt(fx * fx + fy * fy), speed)
+                    fx -= c * vx
+                    fy -= c * vy
                 if damp_rotation and omega[i] != 0.0:
                     tq -= damping * abs(tq) * math.copysign(1.0, omega[i])
             vx += dt * fx / mass[i]
