@@ -102,6 +102,12 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     path = args.packing or default_packing_path()
     if not args.regenerate and (args.particles, args.seed, args.wall_speed) != (None,) * 3:
         raise ValueError("--particles, --seed and --wall-speed need --regenerate")
+    if args.out is not None:
+        import importlib.util
+
+        if importlib.util.find_spec("matplotlib") is None:
+            raise ValueError("--out draws the figures and needs the plots extra: "
+                             "pip install 'grainheat[plots]' (or -e '.[plots]')")
     model = choose_model(args.model, args.db)
     if not Path(model).is_file():
         raise ValueError(f"no model file at {model}")
