@@ -7,6 +7,7 @@ message that says what and where; nothing reaches a 500 but a bug.
 from __future__ import annotations
 
 import asyncio
+import hmac
 import json
 import logging
 import signal
@@ -103,7 +104,7 @@ def create_app(settings: ServiceSettings) -> FastAPI:
         return holder_box["holder"]
 
     def authorized(authorization: str | None = Header(None)) -> None:
-        if settings.token and authorization != f"Bearer {settings.token}":
+        if settings.token and not _token_ok(authorization, settings.token):
             raise HTTPException(401, "missing or wrong API token (Authorization: Bearer …)")
 
     @app.exception_handler(InputError)
@@ -128,10 +129,13 @@ def create_app(settings: ServiceSettings) -> FastAPI:
     @app.post("/v1/admin/reload", dependencies=[Depends(authorized)])
     def reload(body: dict | None = None, h: ModelHolder = Depends(holder)) -> dict:
         """Swap the model atomically (default: re-read the configured file)."""
-        path = Path(body["path"]) if body and body.get("path") else settings.model_path
+        given = body.get("path") if body else None
+        if given is not None and (not isinstance(given, str) or not 0 < len(given) <= 4096):
+            raise HTTPException(422, "path: a file path of 1 to 4096 characters")
+        path = Path(given) if given else settings.model_path
         try:
             new = h.swap(path)
-        except ValueError as err:
+        except (ValueError, OSError) as err:
             raise HTTPException(409, f"model refused, the old one stays: {err}") from None
         return {"model_sha256": new.sha256, "swaps": h.swaps}
 
@@ -139,7 +143,8 @@ def create_app(settings: ServiceSettings) -> FastAPI:
     async def conductivity(request: Request):
         """K for a batch of (η, f or F, k)."""
         # the hot path checks the token and the model inline (no dependency resolution)
-        if settings.token and request.headers.get("authorization") != f"Bearer {settings.token}":
+        if settings.token and not _token_ok(request.headers.get("authorization"),
+                                            settings.token):
             raise HTTPException(401, "missing or wrong API token (Authorization: Bearer …)")
         h = holder()
         kind = request.headers.get("content-type", "").split(";")[0].strip()
@@ -185,6 +190,11 @@ async def _read_limited(request: Request, limit: int) -> bytes:
             raise InputError(f"the body is over the limit of {limit} bytes", 413)
         chunks.append(chunk)
     return b"".join(chunks)
+
+
+def _token_ok(authorization: str | None, token: str) -> bool:
+    """``Authorization: Bearer <token>``, compared in constant time."""
+    return hmac.compare_digest((authorization or "").encode(), f"Bearer {token}".encode())
 
 
 def _reload(holder: ModelHolder, path: Path) -> None:

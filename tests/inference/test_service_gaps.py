@@ -372,3 +372,14 @@ def test_a_storm_of_sighups_leaves_the_server_answering():
         assert 2 <= swaps <= 11  # at least one SIGHUP reload plus this one, at most one each
     finally:
         stop_service(proc)
+
+
+@pytest.mark.parametrize("path", [12, ["x"], "x" * 5000, {"a": 1}])
+def test_a_reload_path_that_is_not_a_short_string_is_a_422(server, path):
+    """Was a 500 that reset the connection; the next good request works on the same client."""
+    with httpx.Client(base_url=server, timeout=10) as http:
+        response = http.post("/v1/admin/reload", json={"path": path})
+        assert response.status_code == 422 and "path" in response.text
+        good = http.post("/v1/conductivity", json={"porosity": [0.13], "fabric": [0.0],
+                                                   "conductivity": 100.0})
+        assert good.status_code == 200
