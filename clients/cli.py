@@ -72,13 +72,14 @@ def main(argv: list[str] | None = None) -> int:
               "traceback)", file=sys.stderr)
         return 1
     if getattr(args, "json", False):
-        print(json.dumps(result, default=_jsonable))
+        print(json.dumps(result, default=jsonable))
     else:  # a command may register a summary of its own (``set_defaults(human=...)``)
         print((getattr(args, "human", None) or format_human)(result))
     return 0
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``json.dumps`` default: numpy arrays and scalars as lists and numbers."""
     if hasattr(value, "tolist"):
         return value.tolist()
     raise TypeError(f"not JSON serializable: {type(value)}")

@@ -111,10 +111,8 @@ def test_cell_means_of_a_linear_field_and_the_probe_and_profile_cells():
     cell = grid.nearest_cell(1.0, 0.4)  # x = 1.0 is a face: the tie goes to column 3
     assert cell == 3 * 8 + 3
     w4 = np.array([1.0, 1.0, 3.0, 3.0])
-    assert sampler.cell_value(values, cell) == pytest.approx(
+    assert sampler.field(values)[3, 3] == pytest.approx(
         values[4 * cell:4 * cell + 4] @ w4 / w4.sum())
-    assert sampler.cells_series(values[None, :], np.array([cell]))[0, 0] == pytest.approx(
-        sampler.cell_value(values, cell))
     probes = {"A": (1.0, 0.4), "B": (0.08, 0.4)}
     prof = profile_cells(grid, probes, 0.5)
     assert prof["vertical_A"][1].tolist() == [3] * 4

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from grainheat.clients.cli import jsonable
+
 from .scene import OUTPUT_TIMES, TEMPERATURE_SCALE
 
 RUN_LABELS = {"without_ml": "FVM without ML (direct K)", "with_ml": "FVM with ML (service)"}
@@ -221,17 +223,11 @@ def write_report(out: Path, result: dict, arrays: dict, packing) -> dict:
                                     runs, grid, arrays["profiles"]),
     }
     summary_path = Path(out) / "validation.json"
-    summary_path.write_text(json.dumps(result, indent=1, default=_jsonable) + "\n")
+    summary_path.write_text(json.dumps(result, indent=1, default=jsonable) + "\n")
     md = Path(out) / "validation.md"
     md.write_text(markdown(result, {k: Path(v).relative_to(out) for k, v in files.items()}))
     return {"report": str(md), "summary": str(summary_path),
             **{k: str(v) for k, v in files.items()}}
-
-
-def _jsonable(value):
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    raise TypeError(f"not JSON serializable: {type(value)}")
 
 
 def _table(rows: list[list[str]]) -> str:

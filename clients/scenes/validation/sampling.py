@@ -49,20 +49,6 @@ class CellSampler:
         with np.errstate(invalid="ignore", divide="ignore"):
             return (sums / self.cell_weight).reshape(self.ny, self.nx)
 
-    def cell_value(self, values: np.ndarray, cell: int) -> float:
-        """The mean over the disks in one cell (row-major index)."""
-        mask = self.cell == cell
-        return float(np.sum(self.weight[mask] * values[mask]) / np.sum(self.weight[mask]))
-
-    def cells_series(self, values: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """Cell means at several cells for a stack of states: values [m, n] → [m, len(cells)]."""
-        out = np.empty((values.shape[0], len(cells)))
-        for k, cell in enumerate(cells):
-            mask = self.cell == cell
-            w = self.weight[mask]
-            out[:, k] = values[:, mask] @ w / w.sum()
-        return out
-
     def mean(self, values: np.ndarray) -> np.ndarray:
         """Volume-weighted mean over the active disks: values [n] or [m, n] → scalar or [m]."""
         return values @ self.weight / self.total_weight

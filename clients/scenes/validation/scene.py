@@ -22,7 +22,6 @@ from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregio
 
 from .heat import (
     DEFAULT_STEPS,
-    HeatSolution,
     coupled_step_time,
     explicit_check,
     heated_graph,
@@ -142,19 +141,17 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     probes = probe_points(w, h, settings)
     probe_cells = np.array([grid.nearest_cell(*p) for p in probes.values()])
     windows = [probe_window_cells(grid, c, settings.probe_window) for c in probe_cells]
-    holds = np.bincount(cell_of_disks(packing.position, grid.x_faces, grid.y_faces),
-                        minlength=grid.n)
+    cell_of_disk = cell_of_disks(packing.position, grid.x_faces, grid.y_faces)
+    holds = np.bincount(cell_of_disk, minlength=grid.n)
     if any(holds[w].sum() == 0 for w in windows):
         raise ValueError(f"a probe cell of the {nx} × {ny} grid holds no disk "
                          "centre: the cells are smaller than the disks; use a coarser grid")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
-    t0 = time.perf_counter()
-    sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
     if abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
         raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
                          f"{settings.t_end} s")
-    heat = solve_heat(graph, area, sampler.cell, windows, settings.heat_steps,
+    heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
                       settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES), progress)
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
@@ -230,7 +227,8 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         at_out = {f"{t:g}": int(round(t / settings.fvm_dt)) for t in OUTPUT_TIMES}
         probes_k = {p: {t: float(arrays["probes"][p][s]) for t, s in at_out.items()}
                     for p in probes}
-        result_runs[name] = {**_temperatures(run["mean_temperature_k"], probes_k),
+        result_runs[name] = {"mean_temperature_k": run["mean_temperature_k"],
+                             "probes_k": probes_k,
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "coupling": run["coupling"], "solver": run["solver"]}
         run["arrays"]["fields"] = fields
@@ -416,10 +414,3 @@ def profile_cells(grid, probes: dict, height: float) -> dict:
 def _rms(diff: np.ndarray) -> float:
     diff = diff[np.isfinite(diff)]
     return float(np.sqrt(np.mean(diff**2))) if diff.size else float("nan")
-
-
-def _temperatures(mean: dict, probes: dict) -> dict:
-    return {"mean_temperature_k": mean, "probes_k": probes}
-
-
-__all__ = ["ValidationSettings", "run_validation", "HeatSolution", "probe_points"]
