@@ -70,18 +70,63 @@ MIGRATIONS: list[str] = [
         created REAL NOT NULL
     );
     """,
+    # 1 -> 2 (issue 15): a lease per running job (owner, token, heartbeat, expiry), the kind
+    # of the last failure, losses counted apart from attempts, a checksum per arrays file and
+    # a log of every attempt
+    """
+    ALTER TABLE jobs ADD COLUMN lease_token TEXT;   -- the attempt holding the lease
+    ALTER TABLE jobs ADD COLUMN heartbeat REAL;     -- s since the epoch, the owner's last sign
+    ALTER TABLE jobs ADD COLUMN lease_expires REAL; -- s since the epoch; NULL: no live lease
+    ALTER TABLE jobs ADD COLUMN failure_kind TEXT   -- why the last attempt did not finish
+        CHECK (failure_kind IN ('error', 'lost', 'expired'));
+    ALTER TABLE jobs ADD COLUMN losses INTEGER NOT NULL DEFAULT 0;  -- re-queued, no penalty
+    ALTER TABLE results ADD COLUMN arrays_sha256 TEXT;  -- sha256 of the HDF5 file's bytes
+    CREATE TABLE attempts (
+        token TEXT PRIMARY KEY,           -- unique per attempt, also in the temporary file name
+        key TEXT NOT NULL REFERENCES specs(key),
+        worker TEXT NOT NULL,             -- the coordinator holding the lease: host:pid:nonce
+        started REAL NOT NULL,
+        finished REAL,
+        outcome TEXT CHECK (outcome IN ('done', 'error', 'lost', 'expired', 'superseded')),
+        error TEXT
+    );
+    CREATE INDEX attempts_key ON attempts(key);
+    UPDATE jobs SET failure_kind = 'error' WHERE status = 'failed';
+    """,
 ]
 
 VERSION = len(MIGRATIONS)
 
 
 def migrate(conn: sqlite3.Connection) -> int:
-    """Bring the database to :data:`VERSION`; returns the version it had."""
+    """Bring the database to :data:`VERSION`; returns the version it had. Each step runs in
+    one ``BEGIN IMMEDIATE`` transaction that re-reads the version first, so two processes
+    opening an old database at once apply each migration once."""
     before = conn.execute("PRAGMA user_version").fetchone()[0]
     if before > VERSION:
         raise RuntimeError(f"the database has schema version {before}, newer than this "
                            f"code's {VERSION}: upgrade grainheat")
     for version in range(before, VERSION):
-        conn.executescript("BEGIN;" + MIGRATIONS[version]
-                           + f"; PRAGMA user_version = {version + 1}; COMMIT;")
+        conn.execute("BEGIN IMMEDIATE")
+        try:
+            if conn.execute("PRAGMA user_version").fetchone()[0] == version:
+                for statement in _statements(MIGRATIONS[version]):
+                    conn.execute(statement)
+                conn.execute(f"PRAGMA user_version = {version + 1}")
+        except BaseException:
+            conn.execute("ROLLBACK")
+            raise
+        conn.execute("COMMIT")
     return before
+
+
+def _statements(script: str) -> list[str]:
+    """The complete SQL statements of a script, in order."""
+    out, part = [], ""
+    for piece in script.split(";"):
+        part += piece + ";"
+        if sqlite3.complete_statement(part):
+            if part.strip(" \n;"):
+                out.append(part)
+            part = ""
+    return out

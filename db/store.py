@@ -2,20 +2,30 @@
 
 SQLite (WAL, foreign keys on, every write in a transaction) keeps specs, jobs, results and
 models; each RVE's arrays live in their own HDF5 file under ``<db>.arrays/``, written to a
-temporary name and renamed into place, so a crash never leaves half a file under the real
-name. A result row is inserted only after its file is complete; a file without a row is
+temporary name unique to the attempt and renamed into place, so a crash never leaves half a
+file under the real name and two writers never share a temporary file. A result row is
+inserted only after its file is complete, with the file's sha256; a file without a row is
 simply rewritten by the re-run.
+
+Jobs are leased (docs/reliability.md): a coordinator claims a job with a token, renews the
+lease with heartbeats, and stores the result only while it still holds that token. A lease
+that expired (its coordinator died) is taken back without counting an attempt; attempts count
+only the failures the job itself raised.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import sqlite3
 import time
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
-from .h5 import write_rve_file
+import h5py
+
+from .h5 import write_rve
 from .schema import migrate
 
 RESULT_COLUMNS = ("porosity", "porosity_at_stop", "fxx", "fyy", "fxy", "f", "kxx", "kyy", "kxy",
@@ -23,21 +33,52 @@ RESULT_COLUMNS = ("porosity", "porosity_at_stop", "fxx", "fyy", "fxy", "f", "kxx
                   "steps_compression", "steps_relaxation", "converged", "kinetic_ratio",
                   "unbalanced_ratio", "time_step", "wall_time", "code_version")
 
+LEASE_S = 30.0  # default lease of a running job, s; the owner renews it every LEASE_S / 4
+
+
+class StoreError(ValueError):
+    """The database file is missing or is not a grainheat database (bad input, exit 2)."""
+
 
 class Store:
-    """A database file and its arrays folder."""
+    """A database file and its arrays folder.
 
-    def __init__(self, path: Path):
+    ``create=False`` refuses a path that does not exist (commands that only read); nothing
+    is created beside the path until a result is written.
+    """
+
+    def __init__(self, path: Path, create: bool = True):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.arrays_dir = self.path.with_suffix(".arrays")
-        self.arrays_dir.mkdir(exist_ok=True)
-        self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        self.conn.row_factory = sqlite3.Row
-        self.conn.execute("PRAGMA journal_mode = WAL")
-        self.conn.execute("PRAGMA foreign_keys = ON")
-        self.conn.execute("PRAGMA synchronous = NORMAL")
-        migrate(self.conn)
+        if not self.path.exists():
+            if not create:
+                raise StoreError(f"no database at {self.path} (make one with `grainheat "
+                                 "campaign plan`)")
+            if not self.path.parent.is_dir():
+                raise StoreError(f"{self.path}: folder {self.path.parent} does not exist")
+        elif not self.path.is_file():
+            raise StoreError(f"{self.path}: not a file")
+        try:
+            self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+            self.conn.row_factory = sqlite3.Row
+            self.conn.execute("PRAGMA journal_mode = WAL")
+            self.conn.execute("PRAGMA foreign_keys = ON")
+            self.conn.execute("PRAGMA synchronous = NORMAL")
+            self._check_tables()
+            migrate(self.conn)
+        except sqlite3.DatabaseError as err:
+            raise StoreError(f"{self.path}: cannot open it as a grainheat database ({err})"
+                             ) from None
+
+    def _check_tables(self) -> None:
+        """Refuse another program's SQLite file: tables, but none of ours."""
+        names = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master")}
+        version = self.conn.execute("PRAGMA user_version").fetchone()[0]
+        if names - {"sqlite_sequence"} and not {"specs", "jobs", "results"} <= names \
+                or version and not {"specs", "jobs", "results"} <= names:
+            self.conn.close()
+            raise StoreError(f"{self.path}: not a grainheat database (its tables: "
+                             f"{', '.join(sorted(names)) or 'none'})")
 
     def close(self) -> None:
         self.conn.close()
@@ -83,60 +124,159 @@ class Store:
                     added += 1
         return added
 
-    def release_running(self) -> int:
-        """Jobs left 'running' by a coordinator that died go back to 'pending'."""
+    def release_expired(self, now: float | None = None) -> int:
+        """Running jobs whose lease expired (their coordinator died or stalled) go back to
+        'pending' without an attempt counted: kind 'expired', one more loss. Live leases are
+        left alone. Returns how many."""
+        now = time.time() if now is None else now
         with self.transaction() as c:
-            return c.execute("UPDATE jobs SET status = 'pending', worker = NULL "
-                             "WHERE status = 'running'").rowcount
+            expired = "status = 'running' AND (lease_expires IS NULL OR lease_expires < ?)"
+            self._drop_partials(c.execute(f"SELECT key, lease_token FROM jobs WHERE {expired}",
+                                          (now,)).fetchall())
+            c.execute("UPDATE attempts SET finished = ?, outcome = 'expired' WHERE outcome IS "
+                      f"NULL AND token IN (SELECT lease_token FROM jobs WHERE {expired})",
+                      (now, now))
+            return c.execute("UPDATE jobs SET status = 'pending', worker = NULL, "
+                             "lease_token = NULL, lease_expires = NULL, failure_kind = "
+                             f"'expired', losses = losses + 1 WHERE {expired}", (now,)).rowcount
 
-    def runnable(self, max_attempts: int) -> list[tuple[str, str]]:
+    def release_owned(self, worker: str, kind: str = "lost") -> int:
+        """This coordinator's running jobs back to 'pending' without an attempt counted
+        (its executor broke: ``kind`` 'lost'). Returns how many."""
+        now = time.time()
+        with self.transaction() as c:
+            self._drop_partials(c.execute("SELECT key, lease_token FROM jobs WHERE status = "
+                                          "'running' AND worker = ?", (worker,)).fetchall())
+            c.execute("UPDATE attempts SET finished = ?, outcome = ? WHERE outcome IS NULL AND "
+                      "worker = ?", (now, kind, worker))
+            return c.execute("UPDATE jobs SET status = 'pending', worker = NULL, lease_token = "
+                             "NULL, lease_expires = NULL, failure_kind = ?, losses = losses + 1 "
+                             "WHERE status = 'running' AND worker = ?", (kind, worker)).rowcount
+
+    def _partial(self, key: str, token: str) -> Path:
+        """The temporary arrays file of one attempt."""
+        return self.arrays_dir / f".{key}.{token}.h5.partial"
+
+    def _drop_partials(self, rows) -> None:
+        """Remove what dead attempts (key, token) left half-written."""
+        for key, token in rows:
+            if token:
+                self._partial(key, token).unlink(missing_ok=True)
+
+    def runnable(self, max_attempts: int, limit: int = -1) -> list[tuple[str, str]]:
         """(key, spec JSON) of pending jobs and failed ones with attempts left."""
         rows = self.conn.execute(
             "SELECT j.key, s.json FROM jobs j JOIN specs s USING (key) "
             "WHERE j.status = 'pending' OR (j.status = 'failed' AND j.attempts < ?) "
-            "ORDER BY s.particles DESC, s.target_porosity, s.ratio, s.seed", (max_attempts,))
+            "ORDER BY s.particles DESC, s.target_porosity, s.ratio, s.seed LIMIT ?",
+            (max_attempts, limit))
         return [(r["key"], r["json"]) for r in rows]
 
-    def mark_running(self, key: str, worker: str) -> None:
+    def claim(self, key: str, worker: str, max_attempts: int = 1 << 30,
+              lease_s: float = LEASE_S) -> str | None:
+        """Lease a runnable job for ``worker``; returns the attempt's token, or None if the job
+        is no longer runnable (another coordinator took it, or it is done)."""
+        token = uuid.uuid4().hex
+        now = time.time()
         with self.transaction() as c:
-            c.execute("UPDATE jobs SET status = 'running', worker = ?, started = ?, "
-                      "attempts = attempts + 1 WHERE key = ?", (worker, time.time(), key))
+            cur = c.execute(
+                "UPDATE jobs SET status = 'running', worker = ?, started = ?, lease_token = ?, "
+                "heartbeat = ?, lease_expires = ? WHERE key = ? AND (status = 'pending' OR "
+                "(status = 'failed' AND attempts < ?))",
+                (worker, now, token, now, now + lease_s, key, max_attempts))
+            if not cur.rowcount:
+                return None
+            c.execute("INSERT INTO attempts (token, key, worker, started) VALUES (?, ?, ?, ?)",
+                      (token, key, worker, now))
+        return token
 
-    def put_result(self, result) -> None:
-        """Store an ``RveResult``: its arrays file first, then its row and the job, in one
-        transaction."""
+    def mark_running(self, key: str, worker: str, lease_s: float = LEASE_S) -> str:
+        """Lease a job whatever its status (tests and one-off use); returns the token."""
+        with self.transaction() as c:
+            c.execute("UPDATE jobs SET status = 'pending' WHERE key = ?", (key,))
+        token = self.claim(key, worker, lease_s=lease_s)
+        if token is None:
+            raise StoreError(f"no job {key}")
+        return token
+
+    def heartbeat(self, worker: str, lease_s: float = LEASE_S) -> int:
+        """Renew every lease ``worker`` holds; returns how many."""
+        now = time.time()
+        with self.transaction() as c:
+            return c.execute("UPDATE jobs SET heartbeat = ?, lease_expires = ? WHERE status = "
+                             "'running' AND worker = ?", (now, now + lease_s, worker)).rowcount
+
+    def put_result(self, result, token: str | None = None) -> bool:
+        """Store an ``RveResult``: its arrays file (a temporary name unique to the attempt,
+        checksummed, renamed into place), then its row and the job, in one transaction. With
+        ``token``, only while that attempt still holds the job's lease: otherwise nothing is
+        written and the result is dropped (another coordinator took the job over). Returns
+        whether it was stored."""
         key = result.spec.key()
         name = f"{key}.h5"
-        write_rve_file(self.arrays_dir / name, result)
-        s = result.summary()
-        values = {
-            "porosity": s["porosity"], "porosity_at_stop": s["porosity_at_stop"],
-            "fxx": s["fabric"]["xx"], "fyy": s["fabric"]["yy"], "fxy": s["fabric"]["xy"],
-            "f": s["f"], "kxx": s["conductivity_dimensionless"]["xx"],
-            "kyy": s["conductivity_dimensionless"]["yy"],
-            "kxy": s["conductivity_dimensionless"]["xy"],
-            "particles": s["counts"]["particles"], "internal": s["counts"]["internal"],
-            "contacts": s["counts"]["contacts"], "considered": s["counts"]["considered"],
-            "hull_area": s["hull_area_m2"], "steps_compression": s["steps"]["compression"],
-            "steps_relaxation": s["steps"]["relaxation"], "converged": int(s["converged"]),
-            "kinetic_ratio": s["equilibrium"]["kinetic_ratio"],
-            "unbalanced_ratio": s["equilibrium"]["unbalanced_ratio"],
-            "time_step": s["time_step_s"], "wall_time": s["wall_time_s"]["total"],
-            "code_version": _code_version(),
-        }
-        cols = ", ".join(("key", *RESULT_COLUMNS, "arrays", "summary", "created"))
-        marks = ", ".join("?" * (len(RESULT_COLUMNS) + 4))
-        with self.transaction() as c:
-            c.execute(f"INSERT OR REPLACE INTO results ({cols}) VALUES ({marks})",
-                      (key, *[values[k] for k in RESULT_COLUMNS], f"{self.arrays_dir.name}/{name}",
-                       json.dumps(s, default=float), time.time()))
-            c.execute("UPDATE jobs SET status = 'done', finished = ?, wall_time = ?, error = NULL "
-                      "WHERE key = ?", (time.time(), values["wall_time"], key))
+        self.arrays_dir.mkdir(exist_ok=True)
+        partial = self._partial(key, token or uuid.uuid4().hex)
+        try:
+            with h5py.File(partial, "w") as f:
+                write_rve(f, "rve", result)
+            with partial.open("rb") as f:
+                checksum = hashlib.file_digest(f, "sha256").hexdigest()
+            s = result.summary()
+            values = {
+                "porosity": s["porosity"], "porosity_at_stop": s["porosity_at_stop"],
+                "fxx": s["fabric"]["xx"], "fyy": s["fabric"]["yy"], "fxy": s["fabric"]["xy"],
+                "f": s["f"], "kxx": s["conductivity_dimensionless"]["xx"],
+                "kyy": s["conductivity_dimensionless"]["yy"],
+                "kxy": s["conductivity_dimensionless"]["xy"],
+                "particles": s["counts"]["particles"], "internal": s["counts"]["internal"],
+                "contacts": s["counts"]["contacts"], "considered": s["counts"]["considered"],
+                "hull_area": s["hull_area_m2"], "steps_compression": s["steps"]["compression"],
+                "steps_relaxation": s["steps"]["relaxation"], "converged": int(s["converged"]),
+                "kinetic_ratio": s["equilibrium"]["kinetic_ratio"],
+                "unbalanced_ratio": s["equilibrium"]["unbalanced_ratio"],
+                "time_step": s["time_step_s"], "wall_time": s["wall_time_s"]["total"],
+                "code_version": _code_version(),
+            }
+            cols = ", ".join(("key", *RESULT_COLUMNS, "arrays", "summary", "created",
+                              "arrays_sha256"))
+            marks = ", ".join("?" * (len(RESULT_COLUMNS) + 5))
+            now = time.time()
+            with self.transaction() as c:  # the write lock: one lease holder renames at a time
+                if token is not None:
+                    held = c.execute("SELECT 1 FROM jobs WHERE key = ? AND status = 'running' "
+                                     "AND lease_token = ?", (key, token)).fetchone()
+                    if held is None:
+                        c.execute("UPDATE attempts SET finished = ?, outcome = 'superseded' "
+                                  "WHERE token = ?", (now, token))
+                        return False
+                os.replace(partial, self.arrays_dir / name)
+                c.execute(f"INSERT OR REPLACE INTO results ({cols}) VALUES ({marks})",
+                          (key, *[values[k] for k in RESULT_COLUMNS],
+                           f"{self.arrays_dir.name}/{name}", json.dumps(s, default=float), now,
+                           checksum))
+                c.execute("UPDATE jobs SET status = 'done', finished = ?, wall_time = ?, "
+                          "error = NULL, failure_kind = NULL, lease_token = NULL, "
+                          "lease_expires = NULL WHERE key = ?",
+                          (now, values["wall_time"], key))
+                c.execute("UPDATE attempts SET finished = ?, outcome = 'done' WHERE token = ?",
+                          (now, token))
+            return True
+        finally:
+            partial.unlink(missing_ok=True)
 
-    def mark_failed(self, key: str, error: str) -> None:
+    def mark_failed(self, key: str, error: str, token: str | None = None) -> bool:
+        """The job itself raised: one attempt counted, kind 'error'. With ``token``, only
+        while that attempt holds the lease. Returns whether it was recorded."""
+        now = time.time()
         with self.transaction() as c:
-            c.execute("UPDATE jobs SET status = 'failed', finished = ?, error = ? WHERE key = ?",
-                      (time.time(), error[-4000:], key))
+            held = "" if token is None else " AND status = 'running' AND lease_token = ?"
+            cur = c.execute("UPDATE jobs SET status = 'failed', finished = ?, error = ?, "
+                            "attempts = attempts + 1, failure_kind = 'error', lease_token = "
+                            f"NULL, lease_expires = NULL WHERE key = ?{held}",
+                            (now, error[-4000:], key, *(() if token is None else (token,))))
+            c.execute("UPDATE attempts SET finished = ?, error = ?, outcome = ? WHERE token = ?",
+                      (now, error[-4000:], "error" if cur.rowcount else "superseded", token))
+            return bool(cur.rowcount)
 
     # ------------------------------------------------------------------ reading
     def counts(self) -> dict:
@@ -156,7 +296,8 @@ class Store:
         return self.conn.execute("SELECT attempts FROM jobs WHERE key = ?", (key,)).fetchone()[0]
 
     def failures(self) -> list[dict]:
-        rows = self.conn.execute("SELECT j.key, j.attempts, j.error, s.particles, "
+        rows = self.conn.execute("SELECT j.key, j.attempts, j.failure_kind, j.losses, j.error, "
+                                 "s.particles, "
                                  "s.target_porosity, s.ratio, s.seed FROM jobs j JOIN specs s "
                                  "USING (key) WHERE j.status = 'failed'")
         return [dict(r) for r in rows]

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from grainheat.db.store import LEASE_S
     from grainheat.services.cli_common import add_json_flag
 
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
@@ -23,7 +25,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
     run.add_argument("--scheduler", default=None,
                      help="Dask scheduler address tcp://HOST:PORT ('local': a LocalCluster)")
-    run.add_argument("--max-attempts", type=int, default=3)
+    run.add_argument("--max-attempts", type=int, default=3,
+                     help="tries of a job that fails by itself (default 3); a job whose "
+                          "coordinator or worker died is re-queued without counting one")
+    run.add_argument("--lease", type=float, default=LEASE_S, metavar="SECONDS",
+                     help=f"lease of each running job, renewed every quarter of it; another "
+                          f"coordinator takes a job over only after its lease expired "
+                          f"(default {LEASE_S:g} s)")
     _db_flag(run)
     add_json_flag(run)
     run.set_defaults(func=cmd_run)
@@ -44,10 +52,11 @@ def _db_flag(p: argparse.ArgumentParser) -> None:
                         "db/data/grainheat.sqlite)")
 
 
-def _store(args):
+def _store(args, create: bool = False):
+    """The database of ``--db``; only ``campaign plan`` creates one."""
     from grainheat.db.store import Store, default_db_path
 
-    return Store(args.db or default_db_path())
+    return Store(args.db or default_db_path(), create=create)
 
 
 def cmd_plan(args: argparse.Namespace) -> dict:
@@ -55,7 +64,7 @@ def cmd_plan(args: argparse.Namespace) -> dict:
 
     campaign = PRESETS[args.preset] if args.preset else load_campaign(args.file)
     specs = campaign.specs()
-    with _store(args) as store:
+    with _store(args, create=True) as store:
         added = store.enqueue(specs, campaign.name)
         return {"campaign": campaign.name, "specs": len(specs), "added": added,
                 "already_known": len(specs) - added, "db": str(store.path),
@@ -69,8 +78,13 @@ def cmd_run(args: argparse.Namespace) -> dict:
 
     from .coordinator import run_campaign
 
-    if args.max_attempts < 1 or (args.workers is not None and args.workers < 1):
-        raise ValueError("need --max-attempts >= 1 and --workers >= 1")
+    if args.max_attempts < 1:
+        raise ValueError(f"--max-attempts: need >= 1, got {args.max_attempts}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: need >= 1, got {args.workers}")
+    if not (math.isfinite(args.lease) and args.lease >= 0.2):
+        raise ValueError(f"--lease: need a finite number >= 0.2 s, got {args.lease}")
+    slots = None if args.scheduler else (args.workers or os.cpu_count() or 1)
     with _store(args) as store:
         counts = store.counts()
         total = sum(counts.values())
@@ -83,7 +97,8 @@ def cmd_run(args: argparse.Namespace) -> dict:
                 bar.set_postfix(failed=failed_count[0])
                 bar.update(n)
 
-            result = run_campaign(store, executor, args.max_attempts, where, progress)
+            result = run_campaign(store, executor, args.max_attempts, where, progress,
+                                  slots=slots, lease_s=args.lease)
         result["db"] = str(store.path)
         return result
 

@@ -92,7 +92,8 @@ def test_sigkill_mid_campaign_loses_nothing(tmp_path):
     cli = [sys.executable, "-m", "grainheat.clients.cli"]
     subprocess.run([*cli, "campaign", "plan", "--file", str(campaign_file), "--db", str(db)],
                    check=True, capture_output=True)
-    proc = subprocess.Popen([*cli, "campaign", "run", "--db", str(db), "--workers", "2"],
+    proc = subprocess.Popen([*cli, "campaign", "run", "--db", str(db), "--workers", "2",
+                             "--lease", "2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.time() + 120
