@@ -247,7 +247,7 @@ class Store:
                                      "AND lease_token = ?", (key, token)).fetchone()
                     if held is None:
                         c.execute("UPDATE attempts SET finished = ?, outcome = 'superseded' "
-                                  "WHERE token = ?", (now, token))
+                                  "WHERE token = ? AND outcome IS NULL", (now, token))
                         return False
                 os.replace(partial, self.arrays_dir / name)
                 c.execute(f"INSERT OR REPLACE INTO results ({cols}) VALUES ({marks})",
@@ -274,7 +274,8 @@ class Store:
                             "attempts = attempts + 1, failure_kind = 'error', lease_token = "
                             f"NULL, lease_expires = NULL WHERE key = ?{held}",
                             (now, error[-4000:], key, *(() if token is None else (token,))))
-            c.execute("UPDATE attempts SET finished = ?, error = ?, outcome = ? WHERE token = ?",
+            c.execute("UPDATE attempts SET finished = ?, error = ?, outcome = ? WHERE token = ? "
+                      "AND outcome IS NULL",
                       (now, error[-4000:], "error" if cur.rowcount else "superseded", token))
             return bool(cur.rowcount)
 
