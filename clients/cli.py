@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result, default=jsonable))
     else:  # a command may register a summary of its own (``set_defaults(human=...)``)
         print((getattr(args, "human", None) or format_human)(result))
-    return 0
+    return getattr(result, "exit_code", 0)  # a Report (services.cli_common) sets its own
 
 
 def jsonable(value):

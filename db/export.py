@@ -18,11 +18,41 @@ from .store import Store
 COLUMNS = ("porosity", "f", "fxx", "fyy", "fxy", "kxx", "kyy", "kxy")
 
 
-def dataset(store: Store, augment: str | None = "rot90") -> dict:
-    """Columns as arrays plus ``key`` (RVE key) and ``rotation`` (0 or 90), one row each."""
+class CorruptData(RuntimeError):
+    """Result rows whose arrays file is missing or does not match the row (exit code 1)."""
+
+
+def verified_rows(store: Store, on_corrupt: str = "fail",
+                  skipped: list | None = None) -> list[dict]:
+    """The result rows whose arrays file passes :meth:`Store.verify_row`. ``on_corrupt``:
+    "fail" raises :class:`CorruptData` naming every bad row; "skip" leaves them out and
+    appends ``{"key", "problem"}`` to ``skipped``."""
+    if on_corrupt not in ("fail", "skip"):
+        raise ValueError(f"on_corrupt must be 'fail' or 'skip', got {on_corrupt!r}")
+    rows, bad = [], []
+    for row in store.results():
+        problem = store.verify_row(row)
+        if problem is None:
+            rows.append(row)
+        else:
+            bad.append({"key": row["key"], "problem": problem})
+    if bad and on_corrupt == "fail":
+        raise CorruptData(f"{store.path}: {len(bad)} of {len(rows) + len(bad)} result rows "
+                          "cannot be trusted: " + "; ".join(b["problem"] for b in bad[:5])
+                          + ("; …" if len(bad) > 5 else "") + " (`grainheat db check` lists "
+                          "them all; --on-corrupt skip leaves them out)")
+    if skipped is not None:
+        skipped.extend(bad)
+    return rows
+
+
+def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail",
+            skipped: list | None = None) -> dict:
+    """Columns as arrays plus ``key`` (RVE key) and ``rotation`` (0 or 90), one row each,
+    from the rows whose arrays file is intact (:func:`verified_rows`)."""
     if augment not in (None, "none", "rot90"):
         raise ValueError(f"augment must be 'rot90' or 'none', got {augment!r}")
-    rows = store.results()
+    rows = verified_rows(store, on_corrupt, skipped)
     base = {c: np.array([r[c] for r in rows], dtype=float) for c in COLUMNS}
     keys = np.array([r["key"] for r in rows])
     out = {c: base[c] for c in COLUMNS}
@@ -45,8 +75,12 @@ def dataset_hash(data: dict) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
-def export(store: Store, path: Path, fmt: str, augment: str | None = "rot90") -> dict:
-    data = dataset(store, augment)
+def export(store: Store, path: Path, fmt: str, augment: str | None = "rot90",
+           on_corrupt: str = "fail") -> dict:
+    """Write the dataset as csv or npz; rows with a bad arrays file fail the export, or are
+    left out and listed under ``skipped`` (``on_corrupt="skip"``)."""
+    skipped: list = []
+    data = dataset(store, augment, on_corrupt, skipped)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "npz":
@@ -61,7 +95,7 @@ def export(store: Store, path: Path, fmt: str, augment: str | None = "rot90") ->
     else:
         raise ValueError(f"format must be csv or npz, got {fmt!r}")
     return {"path": str(path), "rows": int(len(data["key"])), "rves": len(set(data["key"])),
-            "dataset_sha256": dataset_hash(data)}
+            "dataset_sha256": dataset_hash(data), "skipped": skipped}
 
 
 def plot_maps(store: Store, out: Path) -> list[str]:

@@ -65,10 +65,11 @@ class Store:
             self.conn.execute("PRAGMA foreign_keys = ON")
             self.conn.execute("PRAGMA synchronous = NORMAL")
             self._check_tables()
-            migrate(self.conn)
+            before = migrate(self.conn)
         except sqlite3.DatabaseError as err:
-            raise StoreError(f"{self.path}: cannot open it as a grainheat database ({err})"
-                             ) from None
+            raise StoreError(f"{self.path}: not a grainheat database ({err})") from None
+        if 0 < before < 2:  # rows written before checksums: record those of intact files
+            self.record_missing_checksums()
 
     def _check_tables(self) -> None:
         """Refuse another program's SQLite file: tables, but none of ours."""
@@ -312,6 +313,75 @@ class Store:
 
     def arrays_path(self, row: dict) -> Path:
         return self.path.parent / row["arrays"]
+
+    def verify_row(self, row: dict) -> str | None:
+        """Why the arrays file of a result row cannot be trusted, or None: it must exist,
+        match the stored sha256 (rows from before schema 2 have none), open as HDF5 and hold
+        the row's key, ``particles`` positions and radii, and ``contacts`` pairs of which
+        ``considered`` are flagged."""
+        path = self.arrays_path(row)
+        if not path.is_file():
+            return f"arrays file {row['arrays']} is missing"
+        if row.get("arrays_sha256"):
+            with path.open("rb") as f:
+                if hashlib.file_digest(f, "sha256").hexdigest() != row["arrays_sha256"]:
+                    return f"arrays file {row['arrays']}: sha256 differs from the stored one"
+        try:
+            with h5py.File(path, "r") as f:
+                g = f["rve"]
+                n, m = row["particles"], row["contacts"]
+                shapes = {"position": (n, 2), "radius": (n,), "contacts/pairs": (m, 2),
+                          "contacts/considered": (m,)}
+                for name, shape in shapes.items():
+                    if g[name].shape != shape:
+                        return (f"arrays file {row['arrays']}: {name} has shape "
+                                f"{g[name].shape}, the row says {shape}")
+                if int(g["contacts/considered"][()].sum()) != row["considered"]:
+                    return f"arrays file {row['arrays']}: considered contacts differ from the row"
+                if str(g.attrs["key"]) != row["key"]:
+                    return f"arrays file {row['arrays']}: holds key {g.attrs['key']}"
+        except (OSError, KeyError, ValueError) as err:
+            return f"arrays file {row['arrays']}: cannot read it ({err})"
+        return None
+
+    def record_missing_checksums(self) -> int:
+        """Store the sha256 of each arrays file that has none (rows from before schema 2) and
+        passes :meth:`verify_row`. Returns how many were recorded."""
+        done = 0
+        for row in self.results():
+            if row.get("arrays_sha256") or self.verify_row(row) is not None:
+                continue
+            with self.arrays_path(row).open("rb") as f:
+                checksum = hashlib.file_digest(f, "sha256").hexdigest()
+            with self.transaction() as c:
+                c.execute("UPDATE results SET arrays_sha256 = ? WHERE key = ?",
+                          (checksum, row["key"]))
+            done += 1
+        return done
+
+    def check(self) -> dict:
+        """The whole database against its files: each result row's arrays
+        (:meth:`verify_row`), files without a row, temporary files left behind, jobs marked
+        done without a row, and running jobs whose lease expired."""
+        rows = self.results()
+        bad = [{"key": r["key"], "problem": p} for r in rows
+               if (p := self.verify_row(r)) is not None]
+        named = {Path(r["arrays"]).name for r in rows}
+        files = sorted(self.arrays_dir.iterdir()) if self.arrays_dir.is_dir() else []
+        done_without_row = [{"key": r[0], "problem": "job marked done without a result row"}
+                            for r in self.conn.execute(
+                                "SELECT key FROM jobs WHERE status = 'done' AND key NOT IN "
+                                "(SELECT key FROM results)")]
+        expired = self.conn.execute(
+            "SELECT COUNT(*) FROM jobs WHERE status = 'running' AND (lease_expires IS NULL OR "
+            "lease_expires < ?)", (time.time(),)).fetchone()[0]
+        return {"db": str(self.path), "rows": len(rows), "rows_ok": len(rows) - len(bad),
+                "rows_without_checksum": sum(1 for r in rows if not r.get("arrays_sha256")),
+                "problems": bad + done_without_row,
+                "files_without_row": [f.name for f in files if f.suffix == ".h5"
+                                      and f.name not in named],
+                "temporary_files": [f.name for f in files if f.name.endswith(".partial")],
+                "expired_leases": expired, "jobs": self.counts()}
 
     # ------------------------------------------------------------------ models
     def add_model(self, sha256: str, file: str, dataset_hash: str, card: dict) -> None:
