@@ -112,7 +112,7 @@ class ConductivityClient:
         retrying = Retrying(**_retry_policy(self.retries, self.backoff))
         return retrying(self.http.request, method, url, **kwargs)
 
-    def conductivity(self, porosity, fabric, k, outside: str = "extrapolate") -> Answer:
+    def conductivity(self, porosity, fabric, k, outside: str = "clamp") -> Answer:
         """K for each item: ``fabric`` is f [n] or (Fxx, Fyy, Fxy) [n, 3]; k scalar or [n]."""
         kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
         return _answer(self._send("POST", "/v1/conductivity", **kwargs), n)
@@ -152,6 +152,6 @@ class AsyncConductivityClient:
         retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff))
         return await retrying(self.http.request, method, url, **kwargs)
 
-    async def conductivity(self, porosity, fabric, k, outside: str = "extrapolate") -> Answer:
+    async def conductivity(self, porosity, fabric, k, outside: str = "clamp") -> Answer:
         kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
         return _answer(await self._send("POST", "/v1/conductivity", **kwargs), n)

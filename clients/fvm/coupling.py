@@ -98,7 +98,7 @@ class OnnxProvider:
     happens outside the validity region; ``cells_outside`` counts the flagged cells.
     """
 
-    def __init__(self, model_path, outside: str = "extrapolate"):
+    def __init__(self, model_path, outside: str = "clamp"):
         from grainheat.services.inference.surrogate import Surrogate
 
         self.surrogate = Surrogate(model_path)
@@ -118,7 +118,7 @@ class HttpProvider:
     """The inference service over HTTP (``clients/api``): the same answers as
     :class:`OnnxProvider` for the same model, from any process or machine."""
 
-    def __init__(self, url: str, token: str | None = None, outside: str = "extrapolate"):
+    def __init__(self, url: str, token: str | None = None, outside: str = "clamp"):
         from grainheat.clients.api.client import ConductivityClient
 
         self.client = ConductivityClient(url, token=token)

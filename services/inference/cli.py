@@ -1,34 +1,57 @@
-"""``grainheat serve``: start the inference service (uvicorn)."""
+"""``grainheat serve``: start the inference service (uvicorn).
+
+Every setting of :class:`.settings.ServiceSettings` is a flag here and an environment
+variable (``GRAINHEAT_<NAME>``); a flag wins over the environment, which wins over the
+default. The tokens come from the environment only (a flag would show in ``ps``).
+"""
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+SECRET = ("token", "admin_token")
+SPECIAL = ("model_path", "db_path")  # --model and --db, which also choose the model
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("serve", help="the inference service (FastAPI + onnxruntime)")
+    from .settings import ServiceSettings
+
+    p = sub.add_parser("serve", help="the inference service (FastAPI + onnxruntime)",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", type=Path, default=None,
                    help="the .onnx file (default: the newest model in the database, else the "
                         "shipped db/data/surrogate.onnx)")
-    p.add_argument("--db", type=Path, default=None)
-    p.add_argument("--host", default="127.0.0.1",
-                   help="bind address (anything but loopback needs GRAINHEAT_API_TOKEN)")
-    p.add_argument("--port", type=int, default=8000)
-    p.add_argument("--max-items", type=int, default=1_000_000)
+    p.add_argument("--db", type=Path, default=None,
+                   help="the database: its newest model is served by default, and a reload by "
+                        "sha256 looks models up in it (default: the shipped database)")
+    for name, field in ServiceSettings.model_fields.items():
+        if name in SECRET or name in SPECIAL:
+            continue
+        flag = "--" + name.replace("_", "-")
+        text = f"{field.description} (default {field.default}; env GRAINHEAT_{name.upper()})"
+        if field.annotation is bool:
+            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
+        else:
+            p.add_argument(flag, type=field.annotation, default=None, help=text)
     p.set_defaults(func=cmd_serve)
 
 
 def choose_model(model: Path | None, db: Path | None) -> Path:
     if model is not None:
         return model
-    from grainheat.db.store import Store, default_db_path
+    from grainheat.db.store import default_db_path
 
-    path = db or default_db_path()
-    if Path(path).exists():
-        with Store(path) as store:
-            models = store.models()
-        for row in models:  # newest first; files are relative to the database's folder
-            candidate = Path(path).parent / row["file"]
+    path = Path(db or default_db_path())
+    if path.exists():
+        import sqlite3
+
+        try:  # read-only: serving never creates or changes a database
+            with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as conn:
+                rows = conn.execute("SELECT file FROM models ORDER BY created DESC").fetchall()
+        except sqlite3.Error:
+            rows = []
+        for (file,) in rows:  # newest first; files are relative to the database's folder
+            candidate = path.parent / file
             if candidate.exists():
                 return candidate
     from .surrogate import default_model_path
@@ -37,23 +60,37 @@ def choose_model(model: Path | None, db: Path | None) -> Path:
 
 
 def cmd_serve(args: argparse.Namespace) -> dict:
+    import logging
+
     import uvicorn
     from pydantic import ValidationError
 
     from grainheat.services.dem.params import ParameterError, describe_validation_error
 
     from .app import create_app
+    from .protocol import guarded_protocol
     from .settings import ServiceSettings
 
+    given = {name: getattr(args, name) for name in ServiceSettings.model_fields
+             if name not in SECRET and name not in SPECIAL
+             and getattr(args, name, None) is not None}
     try:
         settings = ServiceSettings.from_env(model_path=choose_model(args.model, args.db),
-                                            host=args.host, port=args.port,
-                                            max_items=args.max_items)
+                                            db_path=args.db, **given)
     except ValidationError as err:
         raise ParameterError(describe_validation_error(ServiceSettings, err)) from None
     from .surrogate import Surrogate
 
     Surrogate(settings.model_path)  # refuse a bad model before binding the port
+    if settings.access_log:
+        handler = logging.StreamHandler()
+        access = logging.getLogger("grainheat.access")
+        access.addHandler(handler)
+        access.setLevel(logging.INFO)
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+                http=guarded_protocol(settings.header_timeout),
+                timeout_keep_alive=settings.keep_alive_timeout,
+                limit_concurrency=settings.limit_concurrency,
+                timeout_graceful_shutdown=settings.graceful_timeout,
                 log_level="warning", access_log=False)
     return {}

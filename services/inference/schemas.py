@@ -6,7 +6,7 @@ JSON (``application/json``), columnar::
      "fabric": [f, ...]                          # f = Fxx − Fyy; or instead the full tensor:
      "fabric_xx": [...], "fabric_yy": [...], "fabric_xy": [...],
      "conductivity": k or [k, ...],              # material k, W/(m·K), > 0
-     "outside": "extrapolate" | "clamp" | "reject"}      # optional, default extrapolate
+     "outside": "clamp" | "reject" | "extrapolate"}      # optional, default clamp
 
 answer ``{"kxx": [...], "kyy": [...], "kxy": [...], "inside": [bool, ...], "model_sha256": ...}``
 with K in W/(m·K).
@@ -21,11 +21,44 @@ whole batch); ``X-Grainheat-Outside`` optional. The answer has the same content 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .surrogate import DEFAULT_MODE, MODES
 
 BINARY = "application/x-grainheat-columns"
-MODES = ("extrapolate", "clamp", "reject")
+Outside = Literal["clamp", "reject", "extrapolate"]
+OUTSIDE_DOC = ("what to do with items outside the validity region: clamp (the default: project "
+               "(η, f) onto the region and answer there), reject (422 naming the items) or "
+               "extrapolate (answer at the point itself; 422 where the network leaves the "
+               "physical range). Every answer is symmetric positive definite.")
+
+
+class ConductivityRequest(BaseModel):
+    """The JSON body: columns of equal length (strict: numbers only, finite)."""
+
+    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
+    porosity: list[float] = Field(description="η in (0, 1)")
+    fabric: list[float] | None = Field(None, description="f = Fxx − Fyy (or the three "
+                                                         "fabric_* columns)")
+    fabric_xx: list[float] | None = None
+    fabric_yy: list[float] | None = None
+    fabric_xy: list[float] | None = None
+    conductivity: float | list[float] = Field(description="material k, W/(m·K), > 0: one "
+                                                          "for the batch or one per item")
+    outside: Outside = Field(DEFAULT_MODE, description=OUTSIDE_DOC)
+
+
+class ConductivityResponse(BaseModel):
+    """The JSON answer: K = k·K̃ per item, W/(m·K)."""
+
+    kxx: list[float]
+    kyy: list[float]
+    kxy: list[float]
+    inside: list[bool] = Field(description="(η, f) lies in the validity region")
+    model_sha256: str
 
 
 class InputError(ValueError):
@@ -90,24 +123,38 @@ def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: 
     return Batch(eta, fab, k, outside)
 
 
-def parse_json(body: dict, max_items: int) -> Batch:
-    if not isinstance(body, dict):
-        raise InputError("the body must be a JSON object")
-    allowed = {"porosity", "fabric", "fabric_xx", "fabric_yy", "fabric_xy", "conductivity",
-               "outside"}
-    unknown = sorted(set(body) - allowed)
-    if unknown:
-        raise InputError(f"unknown fields {unknown}; allowed: {sorted(allowed)}")
-    for required in ("porosity", "conductivity"):
-        if required not in body:
-            raise InputError(f"{required}: missing")
+def parse_json(body: bytes, max_items: int) -> Batch:
+    """Parse and check a JSON body; the item limit is checked on the raw bytes first (a
+    batch of n items has at most 5n + 5 commas), so an oversized batch is refused before
+    any parsing."""
+    if body.count(b",") > 5 * max_items + 5:
+        raise InputError(f"the batch has more than {max_items} items (the limit)", 413)
+    try:
+        request = ConductivityRequest.model_validate_json(body)
+    except ValidationError as err:
+        raise InputError(*_describe(err)) from None
     tensor_keys = ("fabric_xx", "fabric_yy", "fabric_xy")
-    present = [key for key in tensor_keys if key in body]
+    present = [key for key in tensor_keys if getattr(request, key) is not None]
     if present and len(present) != 3:
         raise InputError(f"the full fabric needs all of {list(tensor_keys)}, got {present}")
-    tensor = [body[key] for key in tensor_keys] if present else None
-    return validate(body["porosity"], body.get("fabric"), tensor, body["conductivity"],
-                    body.get("outside", "extrapolate"), max_items)
+    tensor = [getattr(request, key) for key in tensor_keys] if present else None
+    return validate(request.porosity, request.fabric, tensor, request.conductivity,
+                    request.outside, max_items)
+
+
+def _describe(err: ValidationError) -> tuple[str, int]:
+    """(message naming the fields, status) for a pydantic error: 400 for malformed JSON."""
+    errors = err.errors(include_url=False, include_input=False)
+    if any(e["type"] == "json_invalid" for e in errors):
+        return f"malformed JSON: {errors[0]['msg']}", 400
+    if any(e["type"] == "model_type" for e in errors):
+        return "the body must be a JSON object", 422
+    parts = []
+    for e in errors[:5]:
+        where = ".".join(str(p) for p in e["loc"]) or "body"
+        parts.append(f"{where}: {e['msg']}")
+    more = f" (and {len(errors) - 5} more)" if len(errors) > 5 else ""
+    return "; ".join(parts) + more, 422
 
 
 def parse_binary(body: bytes, headers, max_items: int) -> Batch:
@@ -138,7 +185,7 @@ def parse_binary(body: bytes, headers, max_items: int) -> Batch:
     tensor = ([cols["fabric_xx"], cols["fabric_yy"], cols["fabric_xy"]]
               if "fabric_xx" in cols else None)
     return validate(cols["porosity"], cols.get("fabric"), tensor, k,
-                    headers.get("x-grainheat-outside", "extrapolate"), max_items)
+                    headers.get("x-grainheat-outside", DEFAULT_MODE), max_items)
 
 
 def encode_binary(tensor: np.ndarray, inside: np.ndarray) -> bytes:

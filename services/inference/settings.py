@@ -16,10 +16,27 @@ class ServiceSettings(BaseSettings):
     model_path: Path = Field(description="the .onnx file; its card must sit beside it")
     host: str = Field("127.0.0.1", description="bind address")
     port: int = Field(8000, ge=0, le=65535)
+    db_path: Path | None = Field(None, description="the registry a reload by sha256 looks "
+                                                   "models up in (default: the shipped database)")
     token: str | None = Field(None, description="API token (GRAINHEAT_API_TOKEN)",
                               validation_alias=AliasChoices("token", "GRAINHEAT_API_TOKEN"))
-    max_items: int = Field(1_000_000, ge=1, description="largest batch")
-    max_body_bytes: int = Field(64 * 1024 * 1024, ge=1024, description="largest request body")
+    admin_token: str | None = Field(None, description="token of the admin routes "
+                                                      "(GRAINHEAT_ADMIN_TOKEN)")
+    max_items: int = Field(1_000_000, ge=1, description="largest batch, items")
+    max_body_bytes: int = Field(64 * 1024 * 1024, ge=1024, description="largest request body, "
+                                                                       "bytes")
+    body_timeout: float = Field(10.0, gt=0, description="a request body must arrive within "
+                                                        "this many seconds (else 408)")
+    header_timeout: float = Field(10.0, gt=0, description="a connection must send a request's "
+                                                          "headers within this many seconds")
+    keep_alive_timeout: int = Field(5, ge=1, description="idle keep-alive connections are "
+                                                         "closed after this many seconds")
+    limit_concurrency: int = Field(512, ge=1, description="connections and tasks at once; "
+                                                          "beyond, new requests get a 503")
+    graceful_timeout: int = Field(10, ge=0, description="on SIGTERM, in-flight requests get "
+                                                        "this many seconds to finish")
+    access_log: bool = Field(False, description="one JSON line per request (logger "
+                                                "grainheat.access)")
 
     @model_validator(mode="after")
     def _token_off_loopback(self):
@@ -28,7 +45,13 @@ class ServiceSettings(BaseSettings):
                              "GRAINHEAT_API_TOKEN")
         return self
 
-    @field_validator("token", mode="before")
+    @model_validator(mode="after")
+    def _admin_token_apart(self):
+        if self.admin_token and self.admin_token == self.token:
+            raise ValueError("GRAINHEAT_ADMIN_TOKEN must differ from GRAINHEAT_API_TOKEN")
+        return self
+
+    @field_validator("token", "admin_token", mode="before")
     @classmethod
     def _empty_token_is_none(cls, value):
         return value or None

@@ -5,9 +5,17 @@ map from microstructure to K (docs/method.md §0, §4). Torch-free.
 * Full fabric tensor (Fxx, Fyy, Fxy): evaluated in the fabric's principal frame, at
   f = λ1 − λ2 ≥ 0, and the diagonal answer is rotated back, K̃ = R diag(K̃1, K̃2) Rᵀ, so a
   rotated microstructure gets the rotated tensor (with a non-zero K̃xy).
-* Outside the validity region (the convex hull of the training (η, f)): ``extrapolate``
-  (answer and flag), ``clamp`` (project onto the region, answer and flag) or ``reject``
-  (:class:`OutsideValidityError` naming the items).
+* Outside the validity region (the convex hull of the training (η, f)): ``clamp`` (the
+  default: project onto the region, answer and flag), ``reject``
+  (:class:`OutsideValidityError` naming the items) or ``extrapolate`` (answer at the point
+  itself and flag, refused with :class:`NonPhysicalError` where the network leaves the
+  physical range).
+
+No policy returns a tensor that is not symmetric positive definite: the principal values
+K̃1, K̃2 must be > 0. A model is refused at load (:class:`ModelFileError`, the holder keeps
+the old one) unless its card is intact, its input name is the card's, its validity region
+is a proper polygon, it reproduces the card's probe answers, and it is positive on a grid
+over the whole region (so ``clamp`` can only give positive answers).
 """
 from __future__ import annotations
 
@@ -15,9 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..training.card import ValidityRegion, load_card
+from ..training.card import ModelFileError, ValidityRegion, load_card
+from .kernels import pack_inputs, scale_diagonal
 
-MODES = ("extrapolate", "clamp", "reject")
+MODES = ("clamp", "reject", "extrapolate")
+DEFAULT_MODE = "clamp"
 
 
 class OutsideValidityError(ValueError):
@@ -25,9 +35,23 @@ class OutsideValidityError(ValueError):
 
     def __init__(self, items: np.ndarray):
         self.items = items
-        shown = items[:20].tolist()
-        more = f" (and {items.size - 20} more)" if items.size > 20 else ""
-        super().__init__(f"{items.size} items outside the validity region: {shown}{more}")
+        super().__init__(f"{items.size} items outside the validity region: {_shown(items)}")
+
+
+class NonPhysicalError(ValueError):
+    """The network answers a non-positive principal conductivity at some items (only when
+    extrapolating far from its data)."""
+
+    def __init__(self, items: np.ndarray):
+        self.items = items
+        super().__init__(f"the network leaves the physical range (a principal K̃ ≤ 0) at "
+                         f"{items.size} items outside its validity region: {_shown(items)}; "
+                         "ask for outside=clamp or reject")
+
+
+def _shown(items: np.ndarray) -> str:
+    more = f" (and {items.size - 20} more)" if items.size > 20 else ""
+    return f"{items[:20].tolist()}{more}"
 
 
 class Surrogate:
@@ -38,53 +62,147 @@ class Surrogate:
 
         self.path = Path(path)
         self.card = load_card(self.path)
-        self.region = ValidityRegion.from_card(self.card)
+        self.region = _region(self.card)
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
-        self.session = ort.InferenceSession(str(self.path), options,
-                                            providers=["CPUExecutionProvider"])
-        self.input = self.card.get("inputs", {}).get("name", "porosity_fabric")
+        options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(self.path), options,
+                                                providers=["CPUExecutionProvider"])
+        except Exception as err:  # onnxruntime raises its own types for a bad graph
+            raise ModelFileError(f"{self.path}: onnxruntime cannot load it ({err})") from None
+        self.input = self.card["inputs"].get("name") if isinstance(self.card["inputs"],
+                                                                   dict) else None
+        names = [i.name for i in self.session.get_inputs()]
+        if self.input not in names:
+            raise ModelFileError(f"{self.path}: the card's input name {self.input!r} is not "
+                                 f"the model's ({names})")
+        self._check_probes()
+        self._check_positive_over_region()
+        self._normal, self._offset = self.region.half_planes()
 
     @property
     def sha256(self) -> str:
         return self.card["sha256"]
 
+    @property
+    def card_sha256(self) -> str:
+        return self.card["card_sha256"]
+
     def dimensionless(self, porosity: np.ndarray, f: np.ndarray) -> np.ndarray:
         """(K̃xx, K̃yy) at (η, f), [m, 2]: the network as trained."""
-        x = np.column_stack([porosity, f]).astype(np.float32)
+        x = np.empty((np.size(porosity), 2), np.float32)
+        x[:, 0], x[:, 1] = porosity, f
+        return self._run(x)
+
+    def _run(self, x: np.ndarray) -> np.ndarray:
         if x.shape[0] == 0:
             return np.zeros((0, 2))
         return self.session.run(None, {self.input: x})[0].astype(np.float64)
 
-    def conductivity(self, porosity, fabric, k, mode: str = "extrapolate"):
+    def conductivity(self, porosity, fabric, k, mode: str = DEFAULT_MODE):
         """K = k·K̃ as (Kxx, Kyy, Kxy), W/(m·K), [m, 3], and the inside flags [m].
 
         ``fabric`` is f [m] or (Fxx, Fyy, Fxy) [m, 3]; ``k`` the material conductivity,
-        W/(m·K), [m] or scalar.
+        W/(m·K), [m] or scalar. Raises :class:`OutsideValidityError` (``reject``) or
+        :class:`NonPhysicalError` (``extrapolate`` into K̃ ≤ 0).
         """
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
-        porosity = np.asarray(porosity, dtype=float).ravel()
-        fabric = np.asarray(fabric, dtype=float)
-        k = np.broadcast_to(np.asarray(k, dtype=float), porosity.shape)
+        porosity = np.ascontiguousarray(porosity, dtype=np.float64).ravel()
+        fabric = np.asarray(fabric, dtype=np.float64)
+        k = np.ascontiguousarray(k, dtype=np.float64).reshape(-1)
+        n = porosity.size
         full = fabric.ndim == 2
         if full:
             f, angle = principal_frame(fabric)
         else:
-            f, angle = fabric.ravel(), np.zeros_like(porosity)
-        points = np.column_stack([porosity, f])
-        inside = self.region.contains(points)
-        if mode == "reject" and not np.all(inside):
+            f = np.ascontiguousarray(fabric).ravel()
+        if n == 0:
+            return np.zeros((0, 3)), np.zeros(0, dtype=bool)
+        x = np.empty((n, 2), np.float32)
+        inside = np.empty(n, dtype=np.bool_)
+        outside = pack_inputs(porosity, f, self._normal, self._offset, x, inside)
+        if outside and mode == "reject":
             raise OutsideValidityError(np.nonzero(~inside)[0])
-        if mode == "clamp":
-            points = self.region.project(points)
-        kt = self.dimensionless(points[:, 0], points[:, 1])
-        c, s = np.cos(angle), np.sin(angle)
-        k1, k2 = kt[:, 0], kt[:, 1]
-        kxx = c * c * k1 + s * s * k2
-        kyy = s * s * k1 + c * c * k2
-        kxy = c * s * (k1 - k2)
-        return k[:, None] * np.column_stack([kxx, kyy, kxy]), inside
+        if outside and mode == "clamp":
+            x = self.region.project(np.column_stack([porosity, f])).astype(np.float32)
+        kt = self.session.run(None, {self.input: x})[0]  # float32 [n, 2]
+        out = np.empty((n, 3))
+        if full:
+            c, s = np.cos(angle), np.sin(angle)
+            k1, k2 = kt[:, 0].astype(np.float64), kt[:, 1].astype(np.float64)
+            out[:, 0] = c * c * k1 + s * s * k2
+            out[:, 1] = s * s * k1 + c * c * k2
+            out[:, 2] = c * s * (k1 - k2)
+            out *= k[:, None] if k.size > 1 else k[0]
+            lowest = float(kt.min()) if np.all(np.isfinite(kt)) else -np.inf
+        else:
+            lowest = scale_diagonal(kt, k, out)
+        if not lowest > 0:
+            bad = np.nonzero(~np.all(kt > 0, axis=1))[0]
+            if mode == "extrapolate" and not np.any(inside[bad]):
+                raise NonPhysicalError(bad)
+            raise RuntimeError(f"the model answers K̃ ≤ 0 inside its region at {_shown(bad)}; "
+                               "it passed its load checks, so this is a bug")
+        return out, inside
+
+    # ------------------------------------------------------------------ load checks
+    def _check_probes(self) -> None:
+        probes = self.card["probes"]
+        try:
+            points = np.asarray(probes["points"], dtype=np.float64)
+            expected = np.asarray(probes["outputs"], dtype=np.float64)
+            rtol, atol = float(probes["tolerance"]["rtol"]), float(probes["tolerance"]["atol"])
+        except (KeyError, TypeError, ValueError):
+            raise ModelFileError(f"{self.path}: the card's probes are malformed") from None
+        if points.ndim != 2 or points.shape[1] != 2 or expected.shape != points.shape \
+                or points.shape[0] < 3:
+            raise ModelFileError(f"{self.path}: the card's probes need ≥ 3 (η, f) points and "
+                                 "as many (K̃xx, K̃yy) answers")
+        try:
+            got = self._run(points.astype(np.float32))
+        except Exception as err:
+            raise ModelFileError(f"{self.path}: evaluating the probes failed ({err})") from None
+        if got.shape != expected.shape or not np.all(np.isfinite(got)):
+            raise ModelFileError(f"{self.path}: the model's answers at the probes are not "
+                                 f"finite (K̃, 2 columns); got shape {got.shape}")
+        if not np.allclose(got, expected, rtol=rtol, atol=atol):
+            worst = float(np.max(np.abs(got - expected)))
+            raise ModelFileError(f"{self.path}: the model disagrees with its card's probes "
+                                 f"(by up to {worst:.3g}): the file is not the card's model")
+        if not got.min() > 0:
+            raise ModelFileError(f"{self.path}: the model answers K̃ ≤ 0 at its own probes")
+
+    def _check_positive_over_region(self, per_axis: int = 41) -> None:
+        lo, hi = self.region.box_min, self.region.box_max
+        grid = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], per_axis),
+                                    np.linspace(lo[1], hi[1], per_axis)), -1).reshape(-1, 2)
+        a = self.region.hull
+        edges = (a[:, None] + np.linspace(0, 1, 9)[None, :, None]
+                 * (np.roll(a, -1, axis=0) - a)[:, None]).reshape(-1, 2)
+        points = np.vstack([grid[self.region.contains(grid)], edges])
+        if not self._run(points.astype(np.float32)).min() > 0:
+            raise ModelFileError(f"{self.path}: the model answers K̃ ≤ 0 inside its validity "
+                                 "region; refused")
+
+
+def _region(card: dict) -> ValidityRegion:
+    """The card's validity region, refused unless it is a proper, finite polygon."""
+    try:
+        region = ValidityRegion.from_card(card)
+        hull = np.asarray(region.hull, dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        raise ModelFileError("the card's validity region is malformed") from None
+    if hull.ndim != 2 or hull.shape[0] < 3 or hull.shape[1] != 2 \
+            or not np.all(np.isfinite(hull)):
+        raise ModelFileError("the card's validity region needs ≥ 3 finite (η, f) vertices")
+    x, y = hull[:, 0], hull[:, 1]
+    area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    if not area > 0:
+        raise ModelFileError(f"the card's validity hull is empty or not counter-clockwise "
+                             f"(signed area {area:.3g})")
+    return region
 
 
 def principal_frame(fabric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

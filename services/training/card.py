@@ -2,7 +2,12 @@
 
 A card is JSON beside the .onnx file: the file's sha256, the dataset hash, the split, the
 metrics, the input ranges and the validity region (bounding box and convex hull of the
-training (η, f) points), the code version and the training settings.
+training (η, f) points), the code version, the training settings, and probes: (η, f) points
+with the answers the exported network gave there, which a loader must reproduce.
+
+The pair is sealed twice: the card holds the .onnx file's sha256, and the card's own digest
+(``card_sha256``, over its canonical JSON) is in the card and in the database's ``models``
+row, so an edited card is refused and a registered model is checked against the registry.
 """
 from __future__ import annotations
 
@@ -14,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-CARD_VERSION = 1
+CARD_VERSION = 2
+REQUIRED = ("sha256", "card_sha256", "validity", "metrics", "dataset_sha256", "probes",
+            "inputs")
 
 
 class ModelFileError(ValueError):
@@ -60,6 +67,11 @@ class ValidityRegion:
         normal /= np.linalg.norm(normal, axis=1)[:, None]
         return normal, np.sum(normal * self.hull, axis=1)
 
+    def half_planes(self, tolerance: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+        """(n [k, 2], c − tolerance [k]) of :meth:`contains`, for callers that inline it."""
+        normal, offset = self._half_planes
+        return normal, offset - tolerance
+
     def contains(self, points: np.ndarray, tolerance: float = 1e-12) -> np.ndarray:
         """Bool [m]: inside the hull (edges included, within ``tolerance``)."""
         p = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -83,11 +95,28 @@ class ValidityRegion:
         return p
 
 
+def probe_points(region: ValidityRegion, interior: int = 12) -> np.ndarray:
+    """(η, f) points a loader evaluates [m, 2]: the hull's vertices and ``interior`` points
+    on the segments from the centroid to them (deterministic)."""
+    hull = region.hull
+    centre = hull.mean(axis=0)
+    picks = hull[np.linspace(0, len(hull) - 1, min(interior, len(hull))).astype(int)]
+    return np.vstack([hull, 0.5 * (picks + centre), centre[None]])
+
+
+def card_digest(card: dict) -> str:
+    """sha256 of the card's canonical JSON without its own ``card_sha256`` field."""
+    body = {k: v for k, v in card.items() if k != "card_sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def write_card(model_path: Path, card: dict) -> Path:
-    """Write ``<model>.card.json`` with the model file's sha256 filled in."""
+    """Write ``<model>.card.json`` with the model file's sha256 and the card's digest."""
     model_path = Path(model_path)
     card = {**card, "card_version": CARD_VERSION, "file": model_path.name,
             "sha256": sha256_file(model_path)}
+    card["card_sha256"] = card_digest(card)
     path = card_path(model_path)
     path.write_text(json.dumps(card, indent=1))
     return path
@@ -110,9 +139,15 @@ def load_card(model_path: Path) -> dict:
         raise ModelFileError(f"{model_path}: no card {path.name} beside it") from None
     except json.JSONDecodeError as err:
         raise ModelFileError(f"{path}: not valid JSON ({err})") from None
-    for field in ("sha256", "validity", "metrics", "dataset_sha256"):
+    if not isinstance(card, dict):
+        raise ModelFileError(f"{path}: not a model card (a JSON object)")
+    for field in REQUIRED:
         if field not in card:
-            raise ModelFileError(f"{path}: the card has no '{field}'")
+            raise ModelFileError(f"{path}: the card has no '{field}' (card version "
+                                 f"{card.get('card_version', 1)}; remake it with grainheat train)")
+    if card_digest(card) != card["card_sha256"]:
+        raise ModelFileError(f"{path}: the card was changed after it was written (its digest "
+                             "does not match card_sha256)")
     actual = sha256_file(model_path)
     if actual != card["sha256"]:
         raise ModelFileError(f"{model_path}: sha256 {actual[:12]}… does not match its card's "

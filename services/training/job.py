@@ -11,7 +11,7 @@ import numpy as np
 from grainheat.db.export import dataset, dataset_hash
 from grainheat.db.store import Store
 
-from .card import ValidityRegion, write_card
+from .card import ValidityRegion, probe_points, write_card
 from .dataset import split_by_rve
 
 MODEL_NAME = "surrogate.onnx"
@@ -35,6 +35,11 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     parity = parity_check(result.model, model_path, region.box_min, region.box_max, seed)
     from grainheat.services.rve.protocol import CODE_VERSION
 
+    from .inference_free import onnx_predictor
+
+    probes = probe_points(region)
+    answers = onnx_predictor(model_path)(probes)
+
     card: dict[str, Any] = {
         "model": "2-16-2 tanh MLP, linear outputs, input scaling inside the graph",
         "inputs": {"name": "porosity_fabric", "columns": ["porosity", "f"], "dtype": "float32"},
@@ -50,6 +55,10 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
                   "training_rves": int(len(set(split.keys_train.tolist())))},
         "metrics": result.metrics,
         "parity": parity,
+        # what the exported network answers at these points (float32 inputs); a loader that
+        # gets other answers, or non-positive ones, refuses the model
+        "probes": {"points": probes.tolist(), "outputs": answers.tolist(),
+                   "tolerance": {"rtol": 1e-5, "atol": 1e-6}},
         "training": {**result.settings, "wall_time_s": result.wall_time_s},
         "code_version": {"rve": CODE_VERSION, "training": "train-1"},
     }

@@ -45,13 +45,16 @@ def test_binary_equals_json(server):
 
 
 def test_outside_policies(server):
-    eta, f = [0.14, 0.40], [0.0, 0.0]
+    """η = 0.19 lies just outside the region, where the network is still positive."""
+    eta, f = [0.14, 0.19], [0.0, 0.0]
     with ConductivityClient(server) as client:
+        default = client.conductivity(eta, f, 100.0)
         ext = client.conductivity(eta, f, 100.0, "extrapolate")
         clamp = client.conductivity(eta, f, 100.0, "clamp")
         with pytest.raises(ApiError) as err:
             client.conductivity(eta, f, 100.0, "reject")
     assert ext.inside.tolist() == [True, False] and clamp.inside.tolist() == [True, False]
+    assert np.array_equal(default.conductivity, clamp.conductivity)  # clamp is the default
     assert ext.conductivity[0] == pytest.approx(clamp.conductivity[0])
     assert ext.conductivity[1, 0] != pytest.approx(clamp.conductivity[1, 0])
     assert err.value.status == 422 and "[1]" in str(err.value)
@@ -71,14 +74,15 @@ def test_rotating_the_fabric_rotates_k(server, theta):
 
 
 @pytest.mark.parametrize("body, status, expect", [
-    ('{"porosity": [NaN], "fabric": [0], "conductivity": 100}', 422, "not finite"),
-    ('{"porosity": [0.1], "fabric": [Infinity], "conductivity": 100}', 422, "not finite"),
+    ('{"porosity": [NaN], "fabric": [0], "conductivity": 100}', 422, "porosity.0: Input "
+                                                                      "should be a finite"),
+    ('{"porosity": [0.1], "fabric": [Infinity], "conductivity": 100}', 422, "fabric.0"),
     ('{"porosity": [1.2], "fabric": [0], "conductivity": 100}', 422, "(0, 1)"),
     ('{"porosity": [0.1], "fabric": [0], "conductivity": -1}', 422, "> 0"),
     ('{"porosity": [0.1, 0.2], "fabric": [0], "conductivity": 100}', 422, "1 values"),
     ('{"porosity": [], "fabric": [], "conductivity": 100}', 422, "empty"),
     ('{"porosity": [0.1], "conductivity": 100}', 422, "either fabric"),
-    ('{"porosity": [0.1], "fabric": [0], "conductivity": 100, "x": 1}', 422, "unknown"),
+    ('{"porosity": [0.1], "fabric": [0], "conductivity": 100, "x": 1}', 422, "x: Extra"),
     ('{"porosity": [0.1], "fabric": [0], "conductivity": 100, "outside": "no"}', 422, "outside"),
     ('{"porosity": [0.1], "fabric": [0], "conductivity": 100', 400, "malformed JSON"),
     ('[1, 2]', 422, "JSON object"),
@@ -145,8 +149,8 @@ def _second_model(tmp_path):
     from grainheat.db.store import Store, default_db_path
     from grainheat.services.training.job import run_training
 
-    db = tmp_path / "db.sqlite"  # a copy, so the shipped models table is left alone
-    shutil.copy(default_db_path(), db)
+    db = tmp_path / "grainheat.sqlite"  # a copy, so the shipped models table is left alone;
+    shutil.copy(default_db_path(), db)  # rows name their arrays relative to the database
     shutil.copytree(default_db_path().with_suffix(".arrays"), db.with_suffix(".arrays"))
     with Store(db) as store:
         run_training(store, tmp_path / "m2", seed=3, epochs=50)
@@ -165,7 +169,8 @@ def test_model_swap_under_load_never_mixes_or_fails(tmp_path, model):
     eta, f = np.array([0.12, 0.15]), np.array([0.01, 0.03])
     expected = {model.sha256: 100 * model.dimensionless(eta, f),
                 other.sha256: 100 * other.dimensionless(eta, f)}
-    with running_server(model=shipped / "surrogate.onnx") as url:
+    registry = tmp_path / "grainheat.sqlite"  # _second_model registered the second model there
+    with running_server("--db", str(registry), model=shipped / "surrogate.onnx") as url:
         errors, seen = [], []
         stop = time.time() + 4.0
 
@@ -184,19 +189,17 @@ def test_model_swap_under_load_never_mixes_or_fails(tmp_path, model):
         for t in threads:
             t.start()
         swaps = 0
-        while time.time() < stop:
-            path = second if swaps % 2 == 0 else shipped / "surrogate.onnx"
-            assert httpx.post(url + "/v1/admin/reload", json={"path": str(path)}).status_code == 200
+        while time.time() < stop:  # the registered second model, then the configured file
+            body = {"sha256": other.sha256} if swaps % 2 == 0 else {}
+            assert httpx.post(url + "/v1/admin/reload", json=body).status_code == 200
             swaps += 1
             time.sleep(0.05)
         for t in threads:
             t.join()
-        corrupt = tmp_path / "bad.onnx"
-        corrupt.write_bytes(b"garbage")
-        shutil.copy(second.with_name("surrogate.card.json"), tmp_path / "bad.card.json")
-        r = httpx.post(url + "/v1/admin/reload", json={"path": str(corrupt)})
+        second.write_bytes(b"garbage")  # the registered file corrupted: refused, old one stays
+        r = httpx.post(url + "/v1/admin/reload", json={"sha256": other.sha256})
         assert r.status_code == 409
-        assert httpx.get(url + "/readyz").status_code == 200
+        assert httpx.get(url + "/readyz").json()["model_sha256"] == model.sha256
     assert not errors and "mixed" not in seen
     assert set(seen) == {model.sha256, other.sha256} and swaps > 10
 

@@ -267,7 +267,7 @@ def test_one_sighup_reloads_and_the_server_keeps_answering():
             time.sleep(0.05)
         assert "SIGHUP: model reloaded" in seen, seen[-2000:]
         assert "refused" not in seen
-        assert ready.json() == {"status": "ready", "model_sha256": sha}
+        assert ready.json()["status"] == "ready" and ready.json()["model_sha256"] == sha
         assert card.json()["sha256"] == sha
 
         assert httpx.get(url + "/healthz", timeout=10).json() == {"status": "ok"}
@@ -275,7 +275,8 @@ def test_one_sighup_reloads_and_the_server_keeps_answering():
         assert after == before and after["inside"] == [True, True, False]
         # exactly one swap so far (the SIGHUP's): an explicit reload is the second
         r = httpx.post(url + "/v1/admin/reload", timeout=10)
-        assert r.status_code == 200 and r.json() == {"model_sha256": sha, "swaps": 2}
+        assert r.status_code == 200 and r.json()["model_sha256"] == sha
+        assert r.json()["swaps"] == 2
         assert proc.poll() is None
     finally:
         stop_service(proc)
@@ -329,21 +330,34 @@ def test_clamp_with_a_rotated_full_fabric(server, region):
     assert clamp.conductivity == pytest.approx(expected, rel=1e-10, abs=1e-12 * expected.max())
 
 
+NEAR_ETA = [0.13, 0.19, 0.15, 0.13]  # items 1 and 3 just outside, where the network is > 0
+NEAR_F = [0.01, 0.0, -0.02, 0.11]
+
+
 def test_extrapolate_flags_and_answers_at_the_point_itself(server, surrogate):
     with ConductivityClient(server) as client:
-        ext = client.conductivity(OUT_ETA, OUT_F, OUT_K)  # the default policy
-        explicit = client.conductivity(OUT_ETA, OUT_F, OUT_K, "extrapolate")
-        clamp = client.conductivity(OUT_ETA, OUT_F, OUT_K, "clamp")
-    assert ext.inside.tolist() == explicit.inside.tolist() == [True, False, True, False]
-    assert np.array_equal(ext.conductivity, explicit.conductivity)
-    network = np.array(OUT_K)[:, None] * surrogate.dimensionless(np.array(OUT_ETA),
-                                                                 np.array(OUT_F))
+        default = client.conductivity(NEAR_ETA, NEAR_F, OUT_K)  # the default policy: clamp
+        ext = client.conductivity(NEAR_ETA, NEAR_F, OUT_K, "extrapolate")
+        clamp = client.conductivity(NEAR_ETA, NEAR_F, OUT_K, "clamp")
+    assert ext.inside.tolist() == default.inside.tolist() == [True, False, True, False]
+    assert np.array_equal(default.conductivity, clamp.conductivity)
+    network = np.array(OUT_K)[:, None] * surrogate.dimensionless(np.array(NEAR_ETA),
+                                                                 np.array(NEAR_F))
     assert ext.conductivity[:, :2] == pytest.approx(network, rel=REL)
     assert np.all(np.isfinite(ext.conductivity)) and np.all(ext.conductivity[:, 2] == 0)
     inside = ext.inside
     assert ext.conductivity[inside] == pytest.approx(clamp.conductivity[inside], rel=REL)
     for i in np.nonzero(~inside)[0]:  # outside: not the clamped answer
         assert abs(ext.conductivity[i, 0] - clamp.conductivity[i, 0]) > 1e-6 * OUT_K[i]
+
+
+def test_extrapolate_into_negative_conductivity_is_a_422(server):
+    """η = 0.40 is far outside: the network answers K̃ < 0 there, which is refused."""
+    body = {"porosity": OUT_ETA, "fabric": OUT_F, "conductivity": OUT_K,
+            "outside": "extrapolate"}
+    r = httpx.post(server + "/v1/conductivity", json=body, timeout=10)
+    assert r.status_code == 422 and "physical range" in r.json()["detail"]
+    assert "[1" in r.json()["detail"]
 
 
 def test_a_storm_of_sighups_leaves_the_server_answering():
@@ -374,12 +388,17 @@ def test_a_storm_of_sighups_leaves_the_server_answering():
         stop_service(proc)
 
 
-@pytest.mark.parametrize("path", [12, ["x"], "x" * 5000, {"a": 1}])
-def test_a_reload_path_that_is_not_a_short_string_is_a_422(server, path):
-    """Was a 500 that reset the connection; the next good request works on the same client."""
+@pytest.mark.parametrize("path, status", [(12, 422), (["x"], 422), ("/etc/passwd", 422),
+                                          ("x" * 5000, 413), ({"a": 1}, 422)])
+def test_a_reload_path_is_refused_and_the_connection_stays_usable(server, path, status):
+    """A path was a 500 that reset the connection, then any path was loaded; now a reload
+    takes only a registered sha256 (or nothing), and the next request works on the same
+    connection."""
     with httpx.Client(base_url=server, timeout=10) as http:
         response = http.post("/v1/admin/reload", json={"path": path})
-        assert response.status_code == 422 and "path" in response.text
+        assert response.status_code == status
+        if status == 422:
+            assert "path: a reload takes a registered model" in response.json()["detail"]
         good = http.post("/v1/conductivity", json={"porosity": [0.13], "fabric": [0.0],
                                                    "conductivity": 100.0})
         assert good.status_code == 200

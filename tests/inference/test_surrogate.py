@@ -8,6 +8,7 @@ import pytest
 
 from grainheat.clients.fvm.coupling import Microstructure, OnnxProvider
 from grainheat.services.inference.surrogate import (
+    NonPhysicalError,
     OutsideValidityError,
     Surrogate,
     default_model_path,
@@ -54,9 +55,15 @@ def test_rotated_fabric_gives_the_rotated_tensor(surrogate, theta):
 
 def test_outside_modes(surrogate):
     eta, f = np.array([0.14, 0.30]), np.array([0.0, 0.0])  # the second is far outside
-    k, inside = surrogate.conductivity(eta, f, 100.0, mode="extrapolate")
-    assert inside.tolist() == [True, False] and np.all(np.isfinite(k))
+    near = np.array([0.14, 0.19])  # just outside: the network is still positive there
+    k, inside = surrogate.conductivity(near, f, 100.0, mode="extrapolate")
+    assert inside.tolist() == [True, False] and np.all(k[:, :2] > 0)
+    with pytest.raises(NonPhysicalError, match=r"physical range .* 1 items .*\[1\]"):
+        surrogate.conductivity(eta, f, 100.0, mode="extrapolate")  # K̃ < 0 at η = 0.30
+    default, _ = surrogate.conductivity(eta, f, 100.0)
+    assert np.all(default[:, :2] > 0)
     clamped, inside = surrogate.conductivity(eta, f, 100.0, mode="clamp")
+    assert np.array_equal(clamped, default)  # clamp is the default
     edge = surrogate.region.project(np.array([[0.30, 0.0]]))
     assert clamped[1, :2] == pytest.approx(100 * surrogate.dimensionless(edge[:, 0], edge[:, 1])[0])
     with pytest.raises(OutsideValidityError, match=r"1 items outside .*\[1\]"):
