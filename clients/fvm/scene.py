@@ -13,8 +13,8 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
         provider = "field"   kxx, kyy, kxy: numbers, or per sub-region [[...]], or
                              path = "k.npz" with arrays kxx, kyy, kxy [ny, nx]
         provider = "onnx"    the surrogate in-process: model = "file.onnx" (default: the
-                             shipped db/data/surrogate.onnx), outside = "extrapolate" |
-                             "clamp" | "reject" (outside the validity region)
+                             shipped db/data/surrogate.onnx), outside = "clamp" (the
+                             default) | "reject" | "extrapolate" (outside the validity region)
         provider = "http"    the inference service: url = "http://127.0.0.1:8000" (or
                              $GRAINHEAT_URL; token from $GRAINHEAT_API_TOKEN), outside = …
     [boundary.bottom] kind = "temperature", value = 100.0     # or "flux" (W/m²), "insulated"
@@ -100,7 +100,7 @@ class ConductivitySpec(_Strict):
     path: str | None = None
     model: str | None = Field(None, description="onnx provider: model file (default: shipped)")
     url: str | None = Field(None, description="http provider: service URL (or GRAINHEAT_URL)")
-    outside: Literal["extrapolate", "clamp", "reject"] = "extrapolate"
+    outside: Literal["clamp", "reject", "extrapolate"] = "clamp"
 
 
 class BoundarySpec(_Strict):
