@@ -50,6 +50,7 @@ class Store:
     def __init__(self, path: Path, create: bool = True):
         self.path = Path(path)
         self.arrays_dir = self.path.with_suffix(".arrays")
+        self.create = create
         if not self.path.exists():
             if not create:
                 raise StoreError(f"no database at {self.path} (make one with `grainheat "
@@ -58,6 +59,10 @@ class Store:
                 raise StoreError(f"{self.path}: folder {self.path.parent} does not exist")
         elif not self.path.is_file():
             raise StoreError(f"{self.path}: not a file")
+        elif self.path.stat().st_size:
+            with self.path.open("rb") as f:
+                if f.read(16) != b"SQLite format 3\x00":
+                    raise StoreError(f"{self.path}: not a grainheat database (not SQLite)")
         try:
             self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
             self.conn.row_factory = sqlite3.Row
@@ -75,6 +80,10 @@ class Store:
         """Refuse another program's SQLite file: tables, but none of ours."""
         names = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master")}
         version = self.conn.execute("PRAGMA user_version").fetchone()[0]
+        if not self.create and not names:
+            self.conn.close()
+            raise StoreError(f"{self.path}: an empty file, not a grainheat database (make one "
+                             "with `grainheat campaign plan`)")
         if names - {"sqlite_sequence"} and not {"specs", "jobs", "results"} <= names \
                 or version and not {"specs", "jobs", "results"} <= names:
             self.conn.close()

@@ -1,4 +1,5 @@
-"""Typed TOML files: parse, validate with a pydantic model, and report every bad field."""
+"""Typed TOML files: parse, validate with a pydantic model in strict mode (a string or a
+boolean is not a number, a float is not an integer), and report every bad field."""
 from __future__ import annotations
 
 import tomllib
@@ -14,13 +15,19 @@ def load_toml_model(path: Path, model: type[M], error: type[Exception]) -> M:
     """``model(**toml)``; a missing file, bad TOML or bad field raises ``error`` naming it."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise error(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: a folder, not a TOML file") from None
+    except OSError as err:
+        raise error(f"{path}: cannot read it ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise error(f"{path}: not a UTF-8 text file (byte {err.start})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
     try:
-        return model(**raw)
+        return model.model_validate(raw, strict=True)  # "0.12" and true are not numbers
     except ValidationError as err:
         raise error(f"{path}: " + validation_lines(err)) from None
 

@@ -11,6 +11,7 @@ A campaign file (all keys optional but ``name``)::
     seed = 1000                      # first seed; RVE i gets seed + i
     porosities = [0.12, 0.14]        # or {start = 0.10, stop = 0.18, step = 0.005}
     ratios = [1.0, 0.5, 0.0]         # or {count = 8} (evenly from 1 to 0)
+    # at most MAX_SPECS RVEs of at most MAX_PARTICLES disks (overridable at plan time)
     [material]   young_modulus = 600e6 ...   # services.dem.params.Material fields
     [sizes]      r_min = 0.003 ...
     [protocol]   wall_speed = 0.005 ...      # services.rve.protocol.ProtocolSettings fields
@@ -20,7 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..dem.params import Material, SizeDistribution
 from ..rve.protocol import ProtocolSettings, RveSpec
@@ -30,11 +31,25 @@ class CampaignError(ValueError):
     """A campaign file is malformed; the message names the field."""
 
 
+MAX_SPECS = 10_000       # default cap on a campaign's RVEs (`campaign plan --max-specs`)
+MAX_PARTICLES = 20_000   # default cap on disks per RVE (`--max-particles`)
+MAX_SEED = 2**62         # seeds stay well inside SQLite's signed 64-bit integers
+
+
 class Range(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     start: float = Field(gt=0, lt=0.5)
     stop: float = Field(gt=0, lt=0.5)
     step: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.stop < self.start:
+            raise ValueError(f"stop ({self.stop}) must be >= start ({self.start})")
+        return self
+
+    def count(self) -> int:
+        return int(round((self.stop - self.start) / self.step)) + 1
 
 
 class Count(BaseModel):
@@ -48,18 +63,35 @@ class Campaign(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     name: str = Field(min_length=1)
     particles: int = Field(500, ge=10)
-    seed: int = Field(1000, ge=0)
-    porosities: list[float] | Range = Range(start=0.10, stop=0.18, step=0.005)
-    ratios: list[float] | Count = Count(count=8)
+    seed: int = Field(1000, ge=0, le=MAX_SEED)
+    porosities: list[float] | Range = Field(Range(start=0.10, stop=0.18, step=0.005),
+                                            min_length=1)
+    ratios: list[float] | Count = Field(Count(count=8), min_length=1)
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     protocol: ProtocolSettings = ProtocolSettings()
 
+    def size(self) -> int:
+        """Number of RVEs, without building them."""
+        p, r = self.porosities, self.ratios
+        return ((p.count() if isinstance(p, Range) else len(p))
+                * (r.count if isinstance(r, Count) else len(r)))
+
+    def check_limits(self, max_specs: int = MAX_SPECS,
+                     max_particles: int = MAX_PARTICLES) -> None:
+        """Refuse, before anything is built, a campaign above the caps (CampaignError)."""
+        if self.size() > max_specs:
+            raise CampaignError(f"porosities × ratios: {self.size()} RVEs, more than the "
+                                f"limit {max_specs} (a smaller porosities.step, or raise "
+                                "--max-specs)")
+        if self.particles > max_particles:
+            raise CampaignError(f"particles: {self.particles} disks per RVE, more than the "
+                                f"limit {max_particles} (raise --max-particles)")
+
     def porosity_levels(self) -> list[float]:
         p = self.porosities
         if isinstance(p, Range):
-            n = int(round((p.stop - p.start) / p.step)) + 1
-            return [round(p.start + i * p.step, 10) for i in range(n)]
+            return [round(p.start + i * p.step, 10) for i in range(p.count())]
         return list(p)
 
     def ratio_levels(self) -> list[float]:
@@ -82,11 +114,17 @@ class Campaign(BaseModel):
 PRESETS = {"paper": Campaign(name="paper")}
 
 
-def load_campaign(path: Path) -> Campaign:
-    """Read a campaign TOML; any bad field raises :class:`CampaignError` naming it."""
+def load_campaign(path: Path, max_specs: int = MAX_SPECS,
+                  max_particles: int = MAX_PARTICLES) -> Campaign:
+    """Read a campaign TOML; any bad field, or a size above the caps, raises
+    :class:`CampaignError` naming it."""
     from ..toml_config import load_toml_model, validation_lines
 
     campaign = load_toml_model(path, Campaign, CampaignError)
+    try:
+        campaign.check_limits(max_specs, max_particles)
+    except CampaignError as err:
+        raise CampaignError(f"{path}: {err}") from None
     try:
         campaign.specs()
     except ValidationError as err:

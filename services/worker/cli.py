@@ -5,6 +5,7 @@ import argparse
 import math
 import os
 import sys
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 
@@ -12,13 +13,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     from grainheat.db.store import LEASE_S
     from grainheat.services.cli_common import add_json_flag
 
+    from .campaign import MAX_PARTICLES, MAX_SPECS
+
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")
     plan = campaign.add_parser("plan", help="enqueue the specs of a preset or a TOML file")
     source = plan.add_mutually_exclusive_group(required=True)
     source.add_argument("--preset", choices=["paper"])
     source.add_argument("--file", type=Path, help="campaign TOML (services/worker/campaign.py)")
-    _db_flag(plan)
+    plan.add_argument("--max-specs", type=int, default=MAX_SPECS,
+                      help=f"refuse a campaign of more RVEs (default {MAX_SPECS})")
+    plan.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
+                      help=f"refuse RVEs of more disks (default {MAX_PARTICLES})")
+    _db_flag(plan, "SQLite file, created if missing")
     add_json_flag(plan)
     plan.set_defaults(func=cmd_plan)
     run = campaign.add_parser("run", help="run the pending jobs")
@@ -46,9 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     worker.set_defaults(func=cmd_worker)
 
 
-def _db_flag(p: argparse.ArgumentParser) -> None:
+def _db_flag(p: argparse.ArgumentParser, what: str = "an existing SQLite file") -> None:
     p.add_argument("--db", type=Path, default=None,
-                   help="SQLite file (default: $GRAINHEAT_DB or the shipped "
+                   help=f"{what} (default: $GRAINHEAT_DB or the shipped "
                         "db/data/grainheat.sqlite)")
 
 
@@ -62,7 +69,11 @@ def _store(args, create: bool = False):
 def cmd_plan(args: argparse.Namespace) -> dict:
     from .campaign import PRESETS, load_campaign
 
-    campaign = PRESETS[args.preset] if args.preset else load_campaign(args.file)
+    if args.preset:
+        campaign = PRESETS[args.preset]
+        campaign.check_limits(args.max_specs, args.max_particles)
+    else:
+        campaign = load_campaign(args.file, args.max_specs, args.max_particles)
     specs = campaign.specs()
     with _store(args, create=True) as store:
         added = store.enqueue(specs, campaign.name)
@@ -73,8 +84,6 @@ def cmd_plan(args: argparse.Namespace) -> dict:
 
 def cmd_run(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
-
-    from grainheat.services.executor import make_executor
 
     from .coordinator import run_campaign
 
@@ -89,7 +98,7 @@ def cmd_run(args: argparse.Namespace) -> dict:
         counts = store.counts()
         total = sum(counts.values())
         with tqdm(total=total, initial=counts["done"], desc="campaign", unit="rve") as bar, \
-                make_executor(args.workers, args.scheduler) as (executor, where):
+                _executor(args) as (executor, where):
             failed_count = [0]
 
             def progress(n, failed):
@@ -103,6 +112,19 @@ def cmd_run(args: argparse.Namespace) -> dict:
         return result
 
 
+@contextmanager
+def _executor(args):
+    """``make_executor``; a scheduler that cannot be reached is bad input naming the flag."""
+    from grainheat.services.executor import make_executor
+
+    with ExitStack() as stack:
+        try:
+            pair = stack.enter_context(make_executor(args.workers, args.scheduler))
+        except OSError as err:
+            raise ValueError(f"--scheduler: cannot reach {args.scheduler} ({err})") from None
+        yield pair
+
+
 def cmd_status(args: argparse.Namespace) -> dict:
     with _store(args) as store:
         return {"db": str(store.path), "counts": store.counts(), "failures": store.failures()}
@@ -112,6 +134,8 @@ def cmd_worker(args: argparse.Namespace) -> dict:
     """Replace this process by ``dask worker`` with one thread per process."""
     from grainheat.services.executor import single_thread
 
+    if args.nworkers < 1:
+        raise ValueError(f"--nworkers: need >= 1, got {args.nworkers}")
     single_thread()  # the same one-thread set-up as the local processes
     argv = [sys.executable, "-m", "distributed.cli.dask_worker", args.scheduler,
             "--nthreads", "1", "--nworkers", str(args.nworkers), "--no-dashboard"]
