@@ -68,7 +68,8 @@ class ConductivityRoute:
         except Refused as err:
             status, payload = err.status, _detail(str(err))
             extra = JSON_TYPE + (CLOSE if err.close else [])
-        await send({"type": "http.response.start", "status": status, "headers": extra})
+        await send({"type": "http.response.start", "status": status,
+                    "headers": [*extra, (b"content-length", str(len(payload)).encode())]})
         await send({"type": "http.response.body", "body": payload})
         seconds = time.perf_counter() - t0
         self.metrics.request(PATH, status, seconds)

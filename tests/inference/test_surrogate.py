@@ -99,3 +99,30 @@ def test_serve_picks_the_newest_model_recorded_in_the_database(tmp_path):
     chosen = choose_model(None, tmp_path / "grainheat.sqlite")
     assert chosen == tmp_path / "surrogate.onnx"  # relative to the database, not the cwd
     assert Surrogate(chosen).sha256 == Surrogate(MODEL).sha256
+
+
+def test_the_hot_path_kernels_equal_their_numpy_references(surrogate):
+    """pack_inputs is ValidityRegion.contains and a float32 copy; scale_diagonal is k·K̃
+    with its minimum (NaN counted as −∞), on points inside, outside and on the hull."""
+    from grainheat.services.inference.kernels import pack_inputs, scale_diagonal
+
+    rng = np.random.default_rng(4)
+    points = np.vstack([rng.uniform([0.05, -0.3], [0.25, 0.3], (500, 2)),
+                        surrogate.region.hull])
+    x = np.empty(points.shape, np.float32)
+    inside = np.empty(points.shape[0], dtype=np.bool_)
+    normal, offset = surrogate.region.half_planes()
+    outside = pack_inputs(points[:, 0].copy(), points[:, 1].copy(), normal, offset, x, inside)
+    reference = surrogate.region.contains(points)
+    assert np.array_equal(inside, reference) and outside == np.count_nonzero(~reference)
+    assert 0 < outside < points.shape[0] and reference[-len(surrogate.region.hull):].all()
+    assert np.array_equal(x, points.astype(np.float32))
+    kt = rng.uniform(0.1, 0.5, (40, 2)).astype(np.float32)
+    k = rng.uniform(50, 150, 40)
+    out = np.empty((40, 3))
+    lowest = scale_diagonal(kt, k, out)
+    assert out[:, :2] == pytest.approx(k[:, None] * kt.astype(float), rel=1e-15)
+    assert np.all(out[:, 2] == 0) and lowest == pytest.approx(float(kt.min()))
+    kt[7, 1] = np.nan
+    assert scale_diagonal(kt, np.array([2.0]), out) == -np.inf
+    assert out[3, 0] == pytest.approx(2.0 * float(kt[3, 0]))
