@@ -62,6 +62,17 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as err:
         print(f"grainheat: failed: {err}", file=sys.stderr)
         return 1
+    except (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
+            PermissionError) as err:  # a path the user gave: bad input, named by the error
+        print(f"grainheat: error: {err.strerror}: {err.filename}", file=sys.stderr)
+        return 2
+    except OSError as err:  # the system's (a full disk, a lost connection)
+        print(f"grainheat: failed: {err}", file=sys.stderr)
+        return 1
+    except MemoryError as err:
+        print(f"grainheat: failed: out of memory ({err}); the size limits of each command "
+              "are in its --help", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("grainheat: interrupted", file=sys.stderr)
         return 130

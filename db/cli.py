@@ -50,8 +50,11 @@ def _store(args):
 
 
 def cmd_export(args: argparse.Namespace) -> dict:
+    from grainheat.services.cli_common import check_out_file
+
     from .export import export
 
+    check_out_file(args.out)
     with _store(args) as store:
         out = args.out or Path(f"dataset.{args.format}")
         result = export(store, out, args.format, args.augment, args.on_corrupt)
@@ -75,7 +78,10 @@ def cmd_check(args: argparse.Namespace) -> dict:
 
 
 def cmd_plot(args: argparse.Namespace) -> dict:
+    from grainheat.services.cli_common import check_out_folder
+
     from .export import plot_maps
 
+    check_out_folder(args.out)
     with _store(args) as store:
         return {"figures": plot_maps(store, args.out), "rves": store.counts()["done"]}

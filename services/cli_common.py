@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import argparse
 
+MAX_PARTICLES = 20_000  # default cap on disks per RVE (--max-particles); the validation box
+                        # of docs/method.md is 13 500
+
 
 def add_json_flag(parser: argparse.ArgumentParser) -> None:
     """``--json``: print one JSON object on stdout and nothing else (DESIGN, Contracts)."""
@@ -17,3 +20,34 @@ class Report(dict):
     def __init__(self, data: dict, exit_code: int = 0):
         super().__init__(data)
         self.exit_code = exit_code
+
+
+def check_out_folder(path, flag: str = "--out") -> None:
+    """A folder to write into must be a folder or not exist yet: refused before any work."""
+    from pathlib import Path
+
+    if path is not None and Path(path).exists() and not Path(path).is_dir():
+        raise ValueError(f"{flag}: {path} is a file, not a folder")
+
+
+def check_out_file(path, flag: str = "--out") -> None:
+    """A file to write must not be a folder, and its folder must not be a file."""
+    from pathlib import Path
+
+    if path is None:
+        return
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{flag}: {path} is a folder, not a file")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{flag}: {parent} is a file, not a folder")
+            break
+
+
+def check_limit(value: float, limit: float, what: str, flag: str) -> None:
+    """Refuse ``value`` above ``limit`` before anything is allocated (bad input, exit 2)."""
+    if value > limit:
+        raise ValueError(f"{what}: {value:g} is more than the limit {limit:g} "
+                         f"(raise {flag} if you mean it)")

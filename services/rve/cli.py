@@ -4,7 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .runner import run_with_bar, write_files
+from grainheat.services.cli_common import MAX_PARTICLES
+
+from .runner import make_spec, run_with_bar, write_files
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -13,6 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("rve", help="make one RVE: place, compress to a hull porosity, relax, "
                                    "homogenize (η, F, f, K̃)")
     p.add_argument("--particles", type=int, default=500, help="number of disks (default 500)")
+    p.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
+                   help=f"refuse more disks than this (default {MAX_PARTICLES})")
     p.add_argument("--porosity", type=float, default=0.13,
                    help="target porosity in the hull of the considered contacts (default 0.13)")
     p.add_argument("--ratio", type=float, default=1.0,
@@ -29,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                          help="volumetric K and rose diagrams versus particles per RVE")
     s.add_argument("--particles", type=int, nargs="+",
                    default=[100, 200, 300, 500, 750, 1000, 1500])
+    s.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
+                   help=f"refuse more disks than this (default {MAX_PARTICLES})")
     s.add_argument("--seeds", type=int, default=10, help="seeds per N (default 10)")
     s.add_argument("--porosity", type=float, default=0.13)
     s.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
@@ -39,6 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_rve(args: argparse.Namespace) -> dict:
+    from grainheat.services.cli_common import check_limit, check_out_folder
+
+    check_limit(args.particles, args.max_particles, "--particles", "--max-particles")
+    check_out_folder(args.out)
     result = run_with_bar(args)
     summary = result.summary()
     if args.out is not None:
@@ -47,11 +57,18 @@ def cmd_rve(args: argparse.Namespace) -> dict:
 
 
 def cmd_representativeness(args: argparse.Namespace) -> dict:
+    from grainheat.services.cli_common import check_limit, check_out_folder
+
     from .protocol import ProtocolSettings
     from .study import representativeness
 
     if any(n < 10 for n in args.particles) or args.seeds < 1:
         raise ValueError("need every --particles >= 10 and --seeds >= 1")
+    check_limit(max(args.particles), args.max_particles, "--particles", "--max-particles")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: need >= 1, got {args.workers}")
+    check_out_folder(args.out)
+    make_spec(particles=min(args.particles), porosity=args.porosity)  # names a bad field
     return representativeness(args.particles, args.seeds, args.porosity, args.out,
                               workers=args.workers, settings=ProtocolSettings())
 
@@ -70,6 +87,8 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     b.set_defaults(func=cmd_bench_dem)
     h = bench.add_parser("heat", help="frozen-network heat on a 13 500-disk packing")
     h.add_argument("--particles", type=int, default=13500)
+    h.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
+                   help=f"refuse more disks than this (default {MAX_PARTICLES})")
     h.add_argument("--t-end", type=float, default=5000.0, help="heating time, s")
     h.add_argument("--dt", type=float, default=2.0,
                    help="frozen-network BDF2 step, s (default 2; BENCHMARKS.md has error vs dt)")
@@ -84,12 +103,31 @@ def cmd_bench_dem(args: argparse.Namespace) -> dict:
 
     from .bench import run_dem_benchmark
 
-    packing = np.loadtxt(args.packing) if args.packing else None
+    if args.steps is not None and args.steps < 1:
+        raise ValueError(f"--steps: need >= 1, got {args.steps}")
+    packing = None
+    if args.packing:
+        try:
+            packing = np.loadtxt(args.packing, ndmin=2)
+        except (OSError, ValueError) as err:
+            raise ValueError(f"--packing: cannot read {args.packing} as x y r columns "
+                             f"({err})") from None
+        if packing.shape[1] != 3 or not np.all(np.isfinite(packing)) \
+                or np.any(packing[:, 2] <= 0):
+            raise ValueError(f"--packing: {args.packing} must hold rows of x y r (m), r > 0")
     return run_dem_benchmark(steps=args.steps, packing=packing)
 
 
 def cmd_bench_heat(args: argparse.Namespace) -> dict:
+    from grainheat.services.cli_common import check_limit
+
     from .bench import run_heat_benchmark
 
+    if args.particles < 10:
+        raise ValueError(f"--particles: need >= 10, got {args.particles}")
+    check_limit(args.particles, args.max_particles, "--particles", "--max-particles")
+    if not (0 < args.explicit_window <= args.t_end):
+        raise ValueError(f"--explicit-window: need 0 < window <= --t-end ({args.t_end:g} s), "
+                         f"got {args.explicit_window:g}")
     return run_heat_benchmark(n=args.particles, t_end=args.t_end, dt=args.dt,
                               explicit_window=args.explicit_window)

@@ -21,8 +21,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from ..cli_common import MAX_PARTICLES
 from ..dem.params import Material, SizeDistribution
 from ..rve.protocol import ProtocolSettings, RveSpec
 
@@ -32,7 +33,6 @@ class CampaignError(ValueError):
 
 
 MAX_SPECS = 10_000       # default cap on a campaign's RVEs (`campaign plan --max-specs`)
-MAX_PARTICLES = 20_000   # default cap on disks per RVE (`--max-particles`)
 MAX_SEED = 2**62         # seeds stay well inside SQLite's signed 64-bit integers
 
 
@@ -64,12 +64,18 @@ class Campaign(BaseModel):
     name: str = Field(min_length=1)
     particles: int = Field(500, ge=10)
     seed: int = Field(1000, ge=0, le=MAX_SEED)
-    porosities: list[float] | Range = Field(Range(start=0.10, stop=0.18, step=0.005),
-                                            min_length=1)
-    ratios: list[float] | Count = Field(Count(count=8), min_length=1)
+    porosities: list[float] | Range = Range(start=0.10, stop=0.18, step=0.005)
+    ratios: list[float] | Count = Count(count=8)
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     protocol: ProtocolSettings = ProtocolSettings()
+
+    @field_validator("porosities", "ratios")
+    @classmethod
+    def _not_empty(cls, value):
+        if isinstance(value, list) and not value:
+            raise ValueError("at least one level")
+        return value
 
     def size(self) -> int:
         """Number of RVEs, without building them."""
@@ -82,7 +88,7 @@ class Campaign(BaseModel):
         """Refuse, before anything is built, a campaign above the caps (CampaignError)."""
         if self.size() > max_specs:
             raise CampaignError(f"porosities × ratios: {self.size()} RVEs, more than the "
-                                f"limit {max_specs} (a smaller porosities.step, or raise "
+                                f"limit {max_specs} (fewer levels, or raise "
                                 "--max-specs)")
         if self.particles > max_particles:
             raise CampaignError(f"particles: {self.particles} disks per RVE, more than the "
