@@ -33,6 +33,14 @@ def load_toml_model(path: Path, model: type[M], error: type[Exception]) -> M:
 
 
 def validation_lines(err: ValidationError) -> str:
-    """``field.path: message (got value)`` for each error, joined by '; '."""
-    return "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e.get('input')!r})"
-                     for e in err.errors())
+    """``field.path: message (got value)`` for each error, joined by '; '; a model's own
+    check names its field in the message."""
+    return "; ".join(_line(e) for e in err.errors())
+
+
+def _line(e) -> str:
+    """One error: the field's path, the message, the value given (not a whole table)."""
+    where = ".".join(map(str, e["loc"]))
+    message = e["msg"].removeprefix("Value error, ")
+    got = "" if isinstance(e.get("input"), dict) else f" (got {e.get('input')!r})"
+    return f"{where}: {message}{got}" if where else f"{message}{got}"

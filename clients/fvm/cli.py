@@ -8,12 +8,21 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
     from grainheat.services.cli_common import add_json_flag
 
+    from .scene import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS
+
     fvm = sub.add_parser("fvm", help="macroscale finite volumes").add_subparsers(
         dest="fvm_command", required=True, metavar="FVM_COMMAND")
     run = fvm.add_parser("run", help="run a scene file (see clients/fvm/scene.py)")
     run.add_argument("scene", type=Path)
     run.add_argument("--out", type=Path, default=None,
                      help="folder for series.csv, profiles.json, maps (PNG) and VTK files")
+    run.add_argument("--max-cells", type=int, default=MAX_CELLS,
+                     help=f"refuse a grid of more cells (default {MAX_CELLS})")
+    run.add_argument("--max-steps", type=int, default=MAX_STEPS,
+                     help=f"refuse more time steps, end / dt (default {MAX_STEPS})")
+    run.add_argument("--max-memory", type=float, default=MAX_MEMORY_GIB, metavar="GIB",
+                     help=f"refuse a run whose memory estimate is larger (default "
+                          f"{MAX_MEMORY_GIB:g} GiB)")
     add_json_flag(run)
     run.set_defaults(func=cmd_run)
     b = bench.add_parser("fvm", help="the 80 × 16, 5000-step scene of docs/method.md §6 (isotropic "
@@ -26,13 +35,22 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 def cmd_run(args: argparse.Namespace) -> dict:
     from tqdm import tqdm
 
+    from grainheat.services.cli_common import check_out_folder
+
     from .scene import load_scene, run_scene
 
+    check_out_folder(args.out)
     scene, base = load_scene(args.scene)
-    steps = int(round(scene.time.end / scene.time.dt))
-    with tqdm(total=steps, desc="fvm", unit="step", unit_scale=True, leave=False,
+    scene.check_limits(args.max_cells, args.max_steps, args.max_memory)
+    with tqdm(total=scene.time.steps(), desc="fvm", unit="step", unit_scale=True, leave=False,
               mininterval=0.5) as bar:
-        return run_scene(scene, base, args.out, progress=bar.update)
+        try:
+            return run_scene(scene, base, args.out, progress=bar.update)
+        except Exception as err:
+            if type(err).__module__.split(".")[0] in ("httpx", "httpcore"):  # the http provider
+                raise ValueError(f"conductivity.url: cannot query the inference service "
+                                 f"({type(err).__name__}: {err})") from None
+            raise
 
 
 def cmd_bench(args: argparse.Namespace) -> dict:

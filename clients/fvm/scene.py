@@ -55,22 +55,52 @@ class _Strict(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
+LENGTH_M = (1e-6, 1e6)      # physical ranges refused outside (issue 15): domain sides, m
+CONDUCTIVITY = 1e4          # W/(m·K), above diamond's 2 200
+TEMPERATURE_K = 1e5         # |T| of boundaries and the initial field, K (relative scale)
+FLUX = 1e9                  # |q| of a flux side, W/m²
+
+MAX_CELLS = 1_000_000       # defaults of `fvm run --max-cells / --max-steps / --max-memory`
+MAX_STEPS = 1_000_000
+MAX_MEMORY_GIB = 8.0
+BYTES_PER_CELL = 3000       # measured peak of a run per cell at 256² and 512² (2.3-2.7 kB:
+                            # operator, LU fill, fields), rounded up
+
+
+def _table(value, name: str, lo: float, hi: float):
+    """A number, a list or a rectangular table (of lists) whose entries lie in [lo, hi]."""
+    if value is None:
+        return value
+    rows = value if isinstance(value, list) else [value]
+    if any(isinstance(r, list) for r in rows):
+        if not all(isinstance(r, list) and r for r in rows) or len({len(r) for r in rows}) > 1:
+            raise ValueError(f"{name}: a table needs non-empty rows of one length, got "
+                             f"{[len(r) if isinstance(r, list) else 1 for r in rows]}")
+        rows = [x for r in rows for x in r]
+    flat = [y for x in rows for y in (x if isinstance(x, list) else [x])]
+    bad = [x for x in flat if not lo <= x <= hi]
+    if bad:
+        raise ValueError(f"{name}: values must lie in [{lo:g}, {hi:g}], got {bad[0]!r}")
+    return value
+
+
 class DomainSpec(_Strict):
-    lx: float = Field(gt=0, description="width, m")
-    ly: float = Field(gt=0, description="height, m")
+    lx: float = Field(ge=LENGTH_M[0], le=LENGTH_M[1], description="width, m")
+    ly: float = Field(ge=LENGTH_M[0], le=LENGTH_M[1], description="height, m")
 
 
 class GridSpec(_Strict):
     nx: int = Field(ge=1, le=4096)
     ny: int = Field(ge=1, le=4096)
-    grading_x: float = Field(1.0, gt=0, description="ratio of consecutive cell widths")
-    grading_y: float = Field(1.0, gt=0)
+    grading_x: float = Field(1.0, ge=0.5, le=2.0, description="ratio of consecutive cell widths")
+    grading_y: float = Field(1.0, ge=0.5, le=2.0)
 
 
 class MaterialSpec(_Strict):
-    density: float = Field(2650.0, gt=0, description="particle density ρs, kg/m³")
-    heat_capacity: float = Field(100.0, gt=0, description="particle cps, J/(kg·K)")
-    conductivity: float = Field(100.0, gt=0, description="particle k, W/(m·K)")
+    density: float = Field(2650.0, ge=1e-3, le=1e5, description="particle density ρs, kg/m³")
+    heat_capacity: float = Field(100.0, ge=1e-3, le=1e6, description="particle cps, J/(kg·K)")
+    conductivity: float = Field(100.0, ge=1e-6, le=CONDUCTIVITY,
+                                description="particle k, W/(m·K)")
 
 
 class MicrostructureSpec(_Strict):
@@ -85,6 +115,10 @@ class MicrostructureSpec(_Strict):
             raise ValueError("kind = 'file' needs path")
         if self.kind != "file" and self.porosity is None:
             raise ValueError(f"kind = '{self.kind}' needs porosity")
+        if self.kind == "subregions" and not isinstance(self.porosity, list):
+            raise ValueError("porosity: kind = 'subregions' needs a table [rows][columns]")
+        _table(self.porosity, "porosity", 0.0, 1.0)
+        _table(self.fabric, "fabric", -1.0, 1.0)  # f, or Fxx, Fyy in [0, 1] and |Fxy| <= 1/2
         return self
 
 
@@ -102,16 +136,50 @@ class ConductivitySpec(_Strict):
     url: str | None = Field(None, description="http provider: service URL (or GRAINHEAT_URL)")
     outside: Literal["clamp", "reject", "extrapolate"] = "clamp"
 
+    @model_validator(mode="after")
+    def _physical(self):
+        for name in ("kxx", "kyy", "kxy"):
+            _table(getattr(self, name), f"conductivity.{name}", -CONDUCTIVITY, CONDUCTIVITY)
+        if self.url is not None and not self.url.startswith(("http://", "https://")):
+            raise ValueError(f"conductivity.url: needs http:// or https://, got {self.url!r}")
+        return self
+
 
 class BoundarySpec(_Strict):
     kind: Literal["temperature", "flux", "insulated"] = "insulated"
     value: float = 0.0
+
+    @model_validator(mode="after")
+    def _physical(self):
+        limit = FLUX if self.kind == "flux" else TEMPERATURE_K
+        if abs(self.value) > limit:
+            raise ValueError(f"value: |{self.value:g}| is beyond {limit:g} "
+                             f"({'W/m²' if self.kind == 'flux' else 'K'})")
+        return self
 
 
 class TimeSpec(_Strict):
     dt: float = Field(gt=0, description="s")
     end: float = Field(gt=0, description="s")
     scheme: Literal["euler", "crank-nicolson", "bdf2"] = "euler"
+
+    @model_validator(mode="after")
+    def _whole_steps(self):
+        if self.dt > self.end:
+            raise ValueError(f"dt ({self.dt:g} s) is longer than end ({self.end:g} s)")
+        steps = self.end / self.dt
+        if abs(steps - round(steps)) > 1e-9 * steps:
+            raise ValueError(f"end ({self.end:g} s) is not a whole number of steps dt = "
+                             f"{self.dt:g} s ({steps:.6g})")
+        return self
+
+    def steps(self) -> int:
+        return int(round(self.end / self.dt))
+
+    def step_of(self, t: float) -> int | None:
+        """The step at time ``t`` (s), or None if ``t`` is not on the step grid."""
+        k = t / self.dt
+        return int(round(k)) if abs(k - round(k)) <= 1e-9 * max(k, 1.0) else None
 
 
 class ProbeSpec(_Strict):
@@ -145,6 +213,60 @@ class Scene(_Strict):
     probes: list[ProbeSpec] = []
     profiles: list[ProfileSpec] = []
     schedule: list[ScheduleEntry] = []
+
+    @model_validator(mode="after")
+    def _answerable(self):
+        """What the run could not answer is refused: output and schedule times off
+        [0, end] or off the step grid, probes and profiles outside the domain, two probes or
+        profiles of one name, an initial temperature beyond the physical range."""
+        t = self.time
+        for i, time_s in enumerate(self.output["times"]):
+            if not 0 <= time_s <= t.end:
+                raise ValueError(f"output.times[{i}]: {time_s:g} s is outside [0, end = "
+                                 f"{t.end:g} s]")
+            if t.step_of(time_s) is None:
+                raise ValueError(f"output.times[{i}]: {time_s:g} s is not a multiple of dt = "
+                                 f"{t.dt:g} s")
+        for i, entry in enumerate(self.schedule):
+            if entry.time >= t.end or t.step_of(entry.time) is None:
+                raise ValueError(f"schedule[{i}].time: {entry.time:g} s must be a multiple of "
+                                 f"dt = {t.dt:g} s before end = {t.end:g} s")
+        lx, ly = self.domain.lx, self.domain.ly
+        for kind, items in (("probes", self.probes), ("profiles", self.profiles)):
+            names = [p.name for p in items]
+            if len(set(names)) < len(names):
+                raise ValueError(f"{kind}: names must differ, got {names}")
+            for i, p in enumerate(items):
+                for axis, value, side in (("x", p.x, lx), ("y", p.y, ly)):
+                    if value is not None and not 0 <= value <= side:
+                        raise ValueError(f"{kind}[{i}].{axis}: {value:g} m is outside the "
+                                         f"domain [0, {side:g} m]")
+        if abs(self.initial["temperature"]) > TEMPERATURE_K:
+            raise ValueError(f"initial.temperature: beyond {TEMPERATURE_K:g} K")
+        return self
+
+    def memory_estimate(self) -> float:
+        """Peak memory of a run, bytes: BYTES_PER_CELL per cell, the fields at the output
+        times, and per step the probes' and the mean's series (float64)."""
+        n = self.grid.nx * self.grid.ny
+        per_step = 8 * (len(self.probes) + 2)
+        return float(BYTES_PER_CELL * n + 8 * n * len(self.output["times"])
+                     + per_step * (self.time.steps() + 1))
+
+    def check_limits(self, max_cells: int = MAX_CELLS, max_steps: int = MAX_STEPS,
+                     max_memory_gib: float = MAX_MEMORY_GIB) -> None:
+        """Refuse, before anything is allocated, a scene above the caps (SceneError)."""
+        n = self.grid.nx * self.grid.ny
+        if n > max_cells:
+            raise SceneError(f"grid: {n} cells, more than the limit {max_cells} (raise "
+                             "--max-cells)")
+        if self.time.steps() > max_steps:
+            raise SceneError(f"time: end / dt = {self.time.steps()} steps, more than the "
+                             f"limit {max_steps} (a larger dt, or raise --max-steps)")
+        gib = self.memory_estimate() / 2**30
+        if gib > max_memory_gib:
+            raise SceneError(f"grid and time: about {gib:.3g} GiB needed, more than the limit "
+                             f"{max_memory_gib:g} GiB (raise --max-memory)")
 
 
 def load_scene(path: Path) -> tuple[Scene, Path]:
@@ -257,7 +379,7 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     provider = provider_of(scene.conductivity, grid, base)
     bcs = {side: BoundaryCondition(**scene.boundary[side].model_dump())
            if side in scene.boundary else BoundaryCondition() for side in SIDES}
-    n_steps = int(round(scene.time.end / scene.time.dt))
+    n_steps = scene.time.steps()
     loop = OnlineCoupling.start(provider, micro, mat.density, mat.heat_capacity, grid=grid,
                                 bcs=bcs, temperature=scene.initial["temperature"],
                                 dt=scene.time.dt, scheme=scene.time.scheme)
@@ -275,9 +397,11 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     bounds = sorted({0, n_steps, *[s for s in change_steps if 0 <= s < n_steps],
                      *range(0, n_steps, CHUNK_STEPS)})
     pending = list(zip(change_steps, schedule))
+    diagonal = not np.any(solver.conductivity[:, 2])
     for a, b in zip(bounds[:-1], bounds[1:]):
         while pending and pending[0][0] <= a:
             loop.update(microstructure_of(pending.pop(0)[1], grid, mat.conductivity, base))
+            diagonal = diagonal and not np.any(solver.conductivity[:, 2])
         wanted = [s - a for s in out_steps if a < s <= b]
         rec = solver.march(b - a, cells, wanted)
         probe_table[a + 1:b + 1], mean_series[a + 1:b + 1] = rec["probes"], rec["mean"]
@@ -286,14 +410,24 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
         if progress is not None:
             progress(b - a)
     probe_series = {name: probe_table[:, c] for c, name in enumerate(probes)}
+    bounded = maximum_principle(scene, diagonal, [probe_table, mean_series,
+                                                  solver.temperature, *snapshots.values()])
+    if bounded.get("held") is False:
+        solver.stats.warnings.append(
+            f"the discrete maximum principle failed: temperatures reach "
+            f"[{bounded['min_k']:.6g}, {bounded['max_k']:.6g}] K outside the bounds "
+            f"[{bounded['bounds_k'][0]:.6g}, {bounded['bounds_k'][1]:.6g}] K"
+            + (" (Crank–Nicolson rings at this dt: use bdf2 or euler)"
+               if scene.time.scheme == "crank-nicolson" else ""))
     times = np.arange(n_steps + 1) * scene.time.dt
     profiles = {p.name: _profile(grid, p, snapshots) for p in scene.profiles}
     result = {
         "cells": grid.n, "steps": n_steps, "dt_s": scene.time.dt, "scheme": scene.time.scheme,
+        "maximum_principle": bounded,
         "final_mean_temperature_k": float(mean_series[-1]),
-        "mean_temperature_k": {f"{t:g}": float(mean_series[int(round(t / scene.time.dt))])
+        "mean_temperature_k": {f"{t:g}": float(mean_series[scene.time.step_of(t)])
                                for t in scene.output["times"]},
-        "probes_k": {name: {f"{t:g}": float(series[int(round(t / scene.time.dt))])
+        "probes_k": {name: {f"{t:g}": float(series[scene.time.step_of(t)])
                             for t in scene.output["times"]} for name, series in
                      probe_series.items()},
         "coupling": {"provider": scene.conductivity.provider,
@@ -320,6 +454,32 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                             "snapshots": snapshots}
     result["wall_time_s"] = time.perf_counter() - t_start
     return result
+
+
+DMP_TOLERANCE = 1e-9  # relative to the bounds' span (at least 1 K): the solves are exact to
+                      # round-off, O(n eps) ~ 1e-12 for 10⁴ cells; three decades of margin
+
+
+def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
+    """The discrete maximum principle: with diagonal K (an M-matrix), no flux side and no
+    source, every temperature stays within [min, max] of the initial one and the fixed
+    boundary ones. ``fields``: what the run recorded (probes and mean at every step, the
+    fields at the output times and at the end). Returns checked, held and the bounds."""
+    sides = scene.boundary.values()
+    if not diagonal:
+        return {"checked": False, "why": "K has off-diagonal terms (no maximum principle)"}
+    if any(b.kind == "flux" and b.value != 0 for b in sides):
+        return {"checked": False, "why": "a flux side adds heat (no maximum principle)"}
+    fixed = [b.value for b in sides if b.kind == "temperature"]
+    lo = min([scene.initial["temperature"], *fixed])
+    hi = max([scene.initial["temperature"], *fixed])
+    values = [np.asarray(f) for f in fields if np.size(f)]
+    t_min = float(min(v.min() for v in values))
+    t_max = float(max(v.max() for v in values))
+    slack = DMP_TOLERANCE * max(hi - lo, 1.0)
+    return {"checked": True, "held": bool(lo - slack <= t_min and t_max <= hi + slack),
+            "bounds_k": [lo, hi], "min_k": t_min, "max_k": t_max,
+            "on": "probes and mean at every step, every cell at the output times and the end"}
 
 
 def _profile(grid: Grid, spec: ProfileSpec, snapshots: dict) -> dict:

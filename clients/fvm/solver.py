@@ -102,7 +102,33 @@ class TransientSolver:
             self.stats.warnings.append(message)
         self._solvers = {}
         self._banded = None
+        self._check_ringing()
         return True
+
+    def crank_nicolson_limit(self) -> float:
+        """The largest dt (s) at which Crank–Nicolson damps every mode without a change of
+        sign: its amplification (1 − λdt/2)/(1 + λdt/2) turns negative for λdt > 2, so
+        dt ≤ 2/λmax, with λmax of C⁻¹A bounded from above by Gershgorin's row sums (a safe,
+        at most about twice too strict, limit)."""
+        matrix = abs(self.operator.matrix).tocsr()
+        lam = float(np.max(np.asarray(matrix.sum(axis=1)).ravel() / self.capacity))
+        return 2.0 / lam if lam > 0 else float("inf")
+
+    def _check_ringing(self) -> None:
+        """Crank–Nicolson beyond its oscillation-free limit warns (it is not L-stable: the
+        stiff modes of a jump alternate in sign and decay slowly), suggesting BDF2 or
+        implicit Euler."""
+        if self.scheme != "crank-nicolson":
+            return
+        limit = self.crank_nicolson_limit()
+        if self.dt > limit:
+            message = (f"Crank–Nicolson at dt = {self.dt:g} s is beyond its oscillation-free "
+                       f"limit {limit:.3g} s for this scene's stiffest mode: the answer may "
+                       "ring (overshoot, alternate in sign); use scheme = 'bdf2' or 'euler', "
+                       f"or dt <= {limit:.3g} s")
+            if message not in self.stats.warnings:
+                log.warning(message)
+                self.stats.warnings.append(message)
 
     def _solver(self, scale: float):
         """A solve function for (scale·C/dt + θA) with θ = 1/2 for Crank–Nicolson, else 1."""
@@ -155,6 +181,7 @@ class TransientSolver:
         self.capacity = capacity
         self._solvers = {}
         self._banded = None
+        self._check_ringing()
         return True
 
     def march(self, n_steps: int, probe_cells=(), snapshot_steps=()) -> dict:
