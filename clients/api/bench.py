@@ -1,17 +1,21 @@
-"""``grainheat bench serve``: the service on loopback against the in-process floor.
+"""``grainheat bench serve``: the service on loopback against its two floors, in one run.
 
-Starts ``grainheat serve`` on a free 127.0.0.1 port, then for batches of 1, 1 280 and 10⁵
-items, in JSON and in binary, times ``repeats`` round trips with our client (median, p99);
-the floor is the same model evaluated in-process (``Surrogate.conductivity``). Then 4
-concurrent clients send 1 280-item binary requests for ``seconds`` (bounded) and the
-throughput in items/s is reported.
+* Transport floor: a bare uvicorn ASGI echo (:mod:`services.inference.echo`) sent the very
+  same request bodies by the same raw httpx client, so a ratio is the service's own cost.
+* Model floor: the same model in-process (``Surrogate.conductivity``, validity test and
+  scaling included) against bare onnxruntime on the same float32 inputs.
+
+Batches of 1, 1 280 and 10⁵ items in JSON and binary (median and p99 of ``repeats`` round
+trips), our typed client for 1 280 binary items, then ``clients`` processes sending 1 280-item
+binary requests for ``seconds`` (bounded) for the throughput in items/s.
 """
 from __future__ import annotations
 
+import json
+import multiprocessing
 import statistics
 import subprocess
 import sys
-import threading
 import time
 from typing import Any
 
@@ -19,100 +23,170 @@ import numpy as np
 
 from grainheat.services.inference.launch import free_port, start_service, stop_service
 
+BINARY = "application/x-grainheat-columns"
+
 
 def _percentile(values, q):
     return float(np.percentile(np.asarray(values), q))
 
 
+def _bodies(rng, n: int) -> dict[str, tuple[bytes, dict]]:
+    eta, f = rng.uniform(0.11, 0.17, n), rng.uniform(-0.02, 0.06, n)
+    binary = (np.concatenate([eta, f, [100.0]]).astype("<f8").tobytes(),
+              {"content-type": BINARY, "x-grainheat-items": str(n),
+               "x-grainheat-columns": "porosity,fabric,conductivity"})
+    text = (json.dumps({"porosity": eta.tolist(), "fabric": f.tolist(),
+                        "conductivity": 100.0}).encode(), {"content-type": "application/json"})
+    return {"json": text, "binary": binary}
+
+
+def _paired_round_trips(client, urls: tuple[str, str], body: bytes, headers: dict,
+                        count: int) -> tuple[list[float], list[float]]:
+    """Round-trip times to the service and to the echo, alternated request by request so
+    both see the same load on the shared cores."""
+    for url in urls:  # warm both connections
+        assert client.post(url, content=body, headers=headers).status_code == 200
+    times: tuple[list[float], list[float]] = ([], [])
+    for _ in range(count):
+        for url, out in zip(urls, times):
+            t0 = time.perf_counter()
+            response = client.post(url, content=body, headers=headers)
+            out.append(time.perf_counter() - t0)
+            assert response.status_code == 200
+    return times
+
+
+def _stats(times: list[float]) -> dict:
+    return {"median_s": statistics.median(times), "p99_s": _percentile(times, 99)}
+
+
+def _best_median(fn, count: int) -> float:
+    times = []
+    for _ in range(count):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int = 4) -> dict:
+    import httpx
+
     from grainheat.services.inference.surrogate import Surrogate, default_model_path
 
     from .client import ConductivityClient
 
     model = Surrogate(default_model_path())
+    rng = np.random.default_rng(0)
+    eta, f = rng.uniform(0.11, 0.17, 1280), rng.uniform(-0.02, 0.06, 1280)
+    x = np.column_stack([eta, f]).astype(np.float32)
+    bare = _best_median(lambda: model.session.run(None, {model.input: x}), 20 * repeats)
+    in_process = _best_median(lambda: model.conductivity(eta, f, 100.0), 20 * repeats)
     proc, url = start_service(default_model_path())
+    echo_proc, echo_url = _start_echo()
     try:
-        rng = np.random.default_rng(0)
         rows = []
-        for n in (1, 1280, 100_000):
-            eta, f = rng.uniform(0.11, 0.17, n), rng.uniform(-0.02, 0.06, n)
-            floor = []
-            for _ in range(max(5, repeats // (1 + n // 10_000))):
-                t0 = time.perf_counter()
-                model.conductivity(eta, f, 100.0)
-                floor.append(time.perf_counter() - t0)
-            row: dict[str, Any] = {"items": n,
-                                   "in_process_median_s": statistics.median(floor)}
-            for label, binary_from in (("json", 10**12), ("binary", 1)):
-                with ConductivityClient(url, binary_from=binary_from) as client:
-                    client.conductivity(eta, f, 100.0)  # warm the connection
-                    times = []
-                    count = max(5, repeats // (1 + n // 10_000))
-                    for _ in range(count):
-                        t0 = time.perf_counter()
-                        client.conductivity(eta, f, 100.0)
-                        times.append(time.perf_counter() - t0)
-                row[label] = {"median_s": statistics.median(times), "p99_s": _percentile(times, 99),
-                              "ratio_to_in_process": statistics.median(times)
-                              / row["in_process_median_s"]}
-            rows.append(row)
-        echo = _echo_round_trip(repeats)
-        eta, f = rng.uniform(0.11, 0.17, 1280), rng.uniform(-0.02, 0.06, 1280)
-        done = [0] * clients
-        stop = time.perf_counter() + seconds
-
-        def load(i):
-            with ConductivityClient(url, binary_from=1) as client:
-                while time.perf_counter() < stop and done[i] < 200_000:
-                    client.conductivity(eta, f, 100.0)
-                    done[i] += 1
-
-        t0 = time.perf_counter()
-        threads = [threading.Thread(target=load, args=(i,)) for i in range(clients)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        elapsed = time.perf_counter() - t0
-        floor_rate = 1280 / next(r for r in rows if r["items"] == 1280)["in_process_median_s"]
-        rate = sum(done) * 1280 / elapsed
-        binary_1280 = next(r for r in rows if r["items"] == 1280)["binary"]["median_s"]
-        return {"batches": rows,
-                "bare_echo_1280_binary": {**echo, "service_ratio": binary_1280
-                                          / echo["median_s"]},
-                "concurrent": {"clients": clients, "items_per_request": 1280,
-                               "requests": sum(done), "seconds": elapsed,
-                               "items_per_s": rate, "in_process_items_per_s": floor_rate,
-                               "ratio_to_in_process": floor_rate / rate},
-                "note": "2 cores shared by server and clients"}
+        with httpx.Client() as client:
+            for n in (1, 1280, 100_000):
+                count = max(10, repeats // (1 + n // 5_000))
+                row: dict[str, Any] = {"items": n}
+                for label, (body, headers) in _bodies(rng, n).items():
+                    times = _paired_round_trips(client, (url + "/v1/conductivity", echo_url),
+                                                body, headers, count)
+                    service, echo = _stats(times[0]), _stats(times[1])
+                    row[label] = {**service, "echo_median_s": echo["median_s"],
+                                  "ratio_to_echo": service["median_s"] / echo["median_s"]}
+                rows.append(row)
+        with ConductivityClient(url, binary_from=1) as typed:
+            typed.conductivity(eta, f, 100.0)
+            typed_median = _best_median(lambda: typed.conductivity(eta, f, 100.0), repeats)
+        concurrent = _concurrent(url, clients, seconds)
     finally:
         stop_service(proc)
+        stop_service(echo_proc)
+    by_items = {r["items"]: r for r in rows}
+    floor_rate = 1280 / in_process
+    return {
+        "batches": rows,
+        "in_process_1280": {"bare_onnxruntime_s": bare, "surrogate_s": in_process,
+                            "ratio": in_process / bare},
+        "typed_client_1280_binary_s": typed_median,
+        "concurrent": {**concurrent, "in_process_items_per_s": floor_rate},
+        "goals": {
+            "binary_1280_over_echo": by_items[1280]["binary"]["ratio_to_echo"],
+            "one_item_over_echo": by_items[1]["binary"]["ratio_to_echo"],
+            "one_item_json_over_echo": by_items[1]["json"]["ratio_to_echo"],
+            "json_1280_over_echo": by_items[1280]["json"]["ratio_to_echo"],
+            "json_100000_s": by_items[100_000]["json"]["median_s"],
+            "in_process_over_bare_onnxruntime": in_process / bare,
+            "concurrent_items_per_s": concurrent["items_per_s"]},
+        "note": "2 cores shared by the server and the clients",
+    }
 
 
-def _echo_round_trip(repeats: int) -> dict:
-    """Median round trip of a 1 280-item binary body (4 columns) through a bare uvicorn echo."""
+def _start_echo():
     import httpx
 
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "grainheat.services.inference.echo",
                              str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}/"
-    body = bytes(8 * 3 * 1280 + 8)
-    try:
-        with httpx.Client() as client:
-            deadline = time.time() + 30
-            while time.time() < deadline:
-                try:
-                    client.post(url, content=body)
-                    break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
-            times = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                client.post(url, content=body)
-                times.append(time.perf_counter() - t0)
-        return {"median_s": statistics.median(times), "p99_s": _percentile(times, 99)}
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        try:
+            httpx.post(url, content=b"x")
+            return proc, url
+        except httpx.HTTPError:
+            time.sleep(0.1)
+    proc.kill()
+    raise RuntimeError("the echo server did not start")
+
+
+def _load(url: str, stop_at: float, results) -> None:
+    """One load client: keep-alive HTTP/1.1 on a raw socket, the request bytes built once,
+    so the client's own CPU per request is a few µs (httpx spends ~0.3 ms, which on two
+    shared cores would measure the client, not the server)."""
+    import socket
+
+    body, headers = _bodies(np.random.default_rng(1), 1280)["binary"]
+    host, port = url.removeprefix("http://").split(":")
+    request = ("POST /v1/conductivity HTTP/1.1\r\nhost: 127.0.0.1\r\n"
+               + "".join(f"{k}: {v}\r\n" for k, v in headers.items())
+               + f"content-length: {len(body)}\r\n\r\n").encode() + body
+    done = 0
+    with socket.create_connection((host, int(port))) as sock:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        started = None
+        while time.time() < stop_at and done < 200_000:
+            sock.sendall(request)
+            data = b""
+            while b"\r\n\r\n" not in data:
+                data += sock.recv(1 << 16)
+            head, rest = data.split(b"\r\n\r\n", 1)
+            assert head.startswith(b"HTTP/1.1 200"), head[:100]
+            size = int(head.lower().split(b"content-length: ")[1].split(b"\r\n")[0])
+            while len(rest) < size:
+                rest += sock.recv(1 << 16)
+            if started is None:  # the first answer only opens the window
+                started = time.time()
+            else:
+                done += 1
+    results.put((done, started, time.time()))
+
+
+def _concurrent(url: str, clients: int, seconds: float) -> dict:
+    """``clients`` processes (not threads: one GIL would bound the clients, not the server)."""
+    context = multiprocessing.get_context("spawn")
+    results = context.Queue()
+    stop_at = time.time() + 2.0 + seconds  # spawning takes ~1-2 s; each counts until stop_at
+    procs = [context.Process(target=_load, args=(url, stop_at, results))
+             for _ in range(clients)]
+    for p in procs:
+        p.start()
+    reports = [results.get(timeout=seconds + 120) for _ in procs]
+    for p in procs:
+        p.join(timeout=30)
+    elapsed = max(r[2] for r in reports) - min(r[1] for r in reports)
+    requests = sum(r[0] for r in reports)
+    return {"clients": clients, "items_per_request": 1280, "requests": requests,
+            "seconds": elapsed, "items_per_s": requests * 1280 / elapsed}

@@ -29,8 +29,8 @@ def pack_inputs(porosity: np.ndarray, f: np.ndarray, normal: np.ndarray, offset:
 
 @numba.njit(cache=True, nogil=True)
 def scale_diagonal(kt: np.ndarray, k: np.ndarray, out: np.ndarray) -> float:
-    """out [n, 3] = (k·K̃xx, k·K̃yy, 0) W/(m·K) with k [n] or [1]; returns min K̃ (NaN-safe:
-    a NaN gives −inf)."""
+    """out [3, n] = (k·K̃xx, k·K̃yy, 0) W/(m·K), column after column, with k [n] or [1];
+    returns min K̃ (NaN-safe: a NaN gives −inf)."""
     lowest = np.inf
     one = k.size == 1
     for i in range(kt.shape[0]):
@@ -39,7 +39,16 @@ def scale_diagonal(kt: np.ndarray, k: np.ndarray, out: np.ndarray) -> float:
         if least < lowest:
             lowest = least
         ki = k[0] if one else k[i]
-        out[i, 0] = ki * a
-        out[i, 1] = ki * b
-        out[i, 2] = 0.0
+        out[0, i] = ki * a
+        out[1, i] = ki * b
+        out[2, i] = 0.0
     return lowest
+
+
+@numba.njit(cache=True, nogil=True)
+def within(values: np.ndarray, low: float, high: float) -> bool:
+    """Every value finite and low < v < high (NaN and ±inf fail)."""
+    for v in values:
+        if not (low < v < high and np.isfinite(v)):
+            return False
+    return True

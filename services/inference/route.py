@@ -102,7 +102,12 @@ class ConductivityRoute:
                                    f"{self.settings.max_items}", close=True)
 
     async def _read(self, receive, headers: dict) -> bytes | None:
+        """The body, within the byte limit and the deadline; a JSON body is also held to
+        the item bound of :func:`.schemas.parse_json` chunk by chunk: a body of a million
+        commas is drained (not buffered) and refused once it has arrived."""
         chunks, size, limit = [], 0, self.settings.max_body_bytes
+        json_body = headers.get(b"content-type", b"").startswith(b"application/json")
+        commas, most = 0, 5 * self.settings.max_items + 5
         try:
             async with asyncio.timeout(self.settings.body_timeout):
                 while True:
@@ -114,12 +119,18 @@ class ConductivityRoute:
                     if size > limit:
                         raise Refused(413, f"the body is over the limit of {limit} bytes",
                                       close=True)
-                    chunks.append(chunk)
+                    if json_body and commas <= most:
+                        commas += chunk.count(b",")
+                    if commas <= most:
+                        chunks.append(chunk)  # else drain: the client gets its 413 cleanly
                     if not message.get("more_body", False):
                         break
         except TimeoutError:
             raise Refused(408, f"the body did not arrive within {self.settings.body_timeout} "
                                "s", close=True) from None
+        if commas > most:
+            raise Refused(413, f"the batch has more than {self.settings.max_items} items "
+                               "(the limit)")
         return chunks[0] if len(chunks) == 1 else b"".join(chunks)
 
     def _answer(self, body: bytes, headers: dict) -> tuple[int, bytes, list, int]:

@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from .kernels import within
 from .surrogate import DEFAULT_MODE, MODES
 
 BINARY = "application/x-grainheat-columns"
@@ -73,22 +74,27 @@ class InputError(ValueError):
 class Batch:
     porosity: np.ndarray  # [n]
     fabric: np.ndarray  # [n] (f) or [n, 3] (Fxx, Fyy, Fxy)
-    conductivity: np.ndarray  # [n]
+    conductivity: np.ndarray  # [n], or [1] for the whole batch
     outside: str
 
 
-def _column(name: str, values, n: int | None) -> np.ndarray:
+def _column(name: str, values, n: int | None, low: float = -np.inf, high: float = np.inf,
+            what: str = "") -> np.ndarray:
+    """``values`` as a flat float64 array of ``n`` finite values in (low, high)."""
     try:
         arr = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{name}: must be a list of numbers") from None
     if arr.ndim != 1:
         raise InputError(f"{name}: must be a flat list of numbers")
-    bad = np.nonzero(~np.isfinite(arr))[0]
-    if bad.size:
-        raise InputError(f"{name}: not finite (NaN or ±inf) at items {bad[:20].tolist()}")
     if n is not None and arr.size != n:
         raise InputError(f"{name}: {arr.size} values, but porosity has {n}")
+    if not within(arr, low, high):  # one pass; the message is worked out only on failure
+        bad = np.nonzero(~np.isfinite(arr))[0]
+        if bad.size:
+            raise InputError(f"{name}: not finite (NaN or ±inf) at items {bad[:20].tolist()}")
+        bad = np.nonzero((arr <= low) | (arr >= high))[0]
+        raise InputError(f"{name}: must be {what}; not at items {bad[:20].tolist()}")
     return arr
 
 
@@ -96,15 +102,12 @@ def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: 
     """Check a batch and build it; every problem is an :class:`InputError`."""
     if outside not in MODES:
         raise InputError(f"outside: must be one of {list(MODES)}, got {outside!r}")
-    eta = _column("porosity", porosity, None)
+    eta = _column("porosity", porosity, None, 0.0, 1.0, "in (0, 1)")
     n = eta.size
     if n == 0:
         raise InputError("porosity: the batch is empty")
     if n > max_items:
         raise InputError(f"the batch has {n} items, above the limit of {max_items}", 413)
-    bad = np.nonzero((eta <= 0) | (eta >= 1))[0]
-    if bad.size:
-        raise InputError(f"porosity: must be in (0, 1); not at items {bad[:20].tolist()}")
     if (fabric is None) == (fabric_tensor is None):
         raise InputError("give either fabric (f) or fabric_xx, fabric_yy, fabric_xy")
     if fabric is not None:
@@ -112,14 +115,9 @@ def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: 
     else:
         fab = np.column_stack([_column(name, col, n) for name, col in
                                zip(("fabric_xx", "fabric_yy", "fabric_xy"), fabric_tensor)])
-    if np.isscalar(conductivity) or np.ndim(conductivity) == 0:
-        k = _column("conductivity", [conductivity], None)
-        k = np.full(n, k[0])
-    else:
-        k = _column("conductivity", conductivity, n)
-    bad = np.nonzero(k <= 0)[0]
-    if bad.size:
-        raise InputError(f"conductivity: must be > 0 W/(m·K); not at items {bad[:20].tolist()}")
+    one = np.ndim(conductivity) == 0
+    k = _column("conductivity", [conductivity] if one else conductivity, None if one else n,
+                0.0, np.inf, "> 0 W/(m·K)")
     return Batch(eta, fab, k, outside)
 
 
@@ -181,7 +179,7 @@ def parse_binary(body: bytes, headers, max_items: int) -> Batch:
     data = np.frombuffer(body, dtype="<f8")
     cols = {name: data[i * n:(i + 1) * n] for i, name in enumerate(columns[:-1])}
     k = data[sizes * n:]
-    k = k[0] if k.size == 1 else k
+    k = k[0] if k.size == 1 else k  # one conductivity for the whole batch
     tensor = ([cols["fabric_xx"], cols["fabric_yy"], cols["fabric_xy"]]
               if "fabric_xx" in cols else None)
     return validate(cols["porosity"], cols.get("fabric"), tensor, k,

@@ -80,6 +80,8 @@ class Surrogate:
         self._check_probes()
         self._check_positive_over_region()
         self._normal, self._offset = self.region.half_planes()
+        points = np.asarray(self.card["probes"]["points"], dtype=np.float64)
+        self.conductivity(points[:, 0], points[:, 1], 1.0, "extrapolate")  # compile the kernels
 
     @property
     def sha256(self) -> str:
@@ -128,14 +130,14 @@ class Surrogate:
         if outside and mode == "clamp":
             x = self.region.project(np.column_stack([porosity, f])).astype(np.float32)
         kt = self.session.run(None, {self.input: x})[0]  # float32 [n, 2]
-        out = np.empty((n, 3))
+        out = np.empty((3, n))  # column after column: the binary answer's layout, no copy
         if full:
             c, s = np.cos(angle), np.sin(angle)
             k1, k2 = kt[:, 0].astype(np.float64), kt[:, 1].astype(np.float64)
-            out[:, 0] = c * c * k1 + s * s * k2
-            out[:, 1] = s * s * k1 + c * c * k2
-            out[:, 2] = c * s * (k1 - k2)
-            out *= k[:, None] if k.size > 1 else k[0]
+            out[0] = c * c * k1 + s * s * k2
+            out[1] = s * s * k1 + c * c * k2
+            out[2] = c * s * (k1 - k2)
+            out *= k if k.size > 1 else k[0]
             lowest = float(kt.min()) if np.all(np.isfinite(kt)) else -np.inf
         else:
             lowest = scale_diagonal(kt, k, out)
@@ -145,7 +147,7 @@ class Surrogate:
                 raise NonPhysicalError(bad)
             raise RuntimeError(f"the model answers K̃ ≤ 0 inside its region at {_shown(bad)}; "
                                "it passed its load checks, so this is a bug")
-        return out, inside
+        return out.T, inside
 
     # ------------------------------------------------------------------ load checks
     def _check_probes(self) -> None:

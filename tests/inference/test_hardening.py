@@ -127,17 +127,17 @@ def test_strings_and_booleans_are_not_numbers(server):
 # 2. one client must not stall everyone --------------------------------------------------------
 
 def test_healthz_answers_while_big_bodies_are_parsed():
-    """Four clients each send a body near the limits (a 64 MiB run of ``0,`` that the raw
-    item bound refuses, and 10⁵-item JSON batches that are parsed and answered) while
-    /healthz is polled: its worst latency stays under 0.5 s (it was 4 s for one such body
-    and 14 s for four; the bound leaves room for one 10⁵-item parse holding the GIL, ~30 ms
-    here, and the other core being busy)."""
+    """Four clients each send a big body (a 60 MiB run of ``0,``, under the body limit but
+    30·10⁶ items, which the raw item bound refuses; and 10⁵-item JSON batches that are
+    parsed and answered) while /healthz is polled: its worst latency stays under 0.5 s (it
+    was 4 s for one 64 MiB body and 14 s for four). The senders use raw sockets, whose
+    sendall releases the GIL, so the poller in this process measures the server."""
     rng = np.random.default_rng(0)
     n = 100_000
     valid = json.dumps({"porosity": rng.uniform(0.11, 0.17, n).tolist(),
                         "fabric": rng.uniform(-0.02, 0.06, n).tolist(),
                         "conductivity": 100.0}).encode()
-    junk = b'{"porosity": [' + b"0," * (32 * 1024 * 1024 - 16) + b'0]}'
+    junk = b'{"porosity": [' + b"0," * (30 * 1024 * 1024) + b'0]}'
     with running_server() as url:
         statuses, latencies, stop = [], [], threading.Event()
 
@@ -150,10 +150,9 @@ def test_healthz_answers_while_big_bodies_are_parsed():
                     time.sleep(0.01)
 
         def send(body):
-            with httpx.Client(timeout=60) as client:
-                r = client.post(url + "/v1/conductivity", content=body,
-                                headers={"content-type": "application/json"})
-                statuses.append(r.status_code)
+            with _connect(url, timeout=60) as sock:
+                sock.sendall(_request("/v1/conductivity", body))
+                statuses.append(_response(sock)[0])
 
         poller = threading.Thread(target=poll)
         poller.start()
@@ -166,6 +165,7 @@ def test_healthz_answers_while_big_bodies_are_parsed():
         stop.set()
         poller.join()
     assert sorted(statuses) == [200, 200, 413, 413]
+    print(f"healthz worst {max(latencies):.3f} s over {len(latencies)} polls")
     assert len(latencies) > 10 and max(latencies) < 0.5, max(latencies)
 
 

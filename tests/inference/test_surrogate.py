@@ -119,10 +119,21 @@ def test_the_hot_path_kernels_equal_their_numpy_references(surrogate):
     assert np.array_equal(x, points.astype(np.float32))
     kt = rng.uniform(0.1, 0.5, (40, 2)).astype(np.float32)
     k = rng.uniform(50, 150, 40)
-    out = np.empty((40, 3))
+    out = np.empty((3, 40))  # column after column
     lowest = scale_diagonal(kt, k, out)
-    assert out[:, :2] == pytest.approx(k[:, None] * kt.astype(float), rel=1e-15)
-    assert np.all(out[:, 2] == 0) and lowest == pytest.approx(float(kt.min()))
+    assert out[:2].T == pytest.approx(k[:, None] * kt.astype(float), rel=1e-15)
+    assert np.all(out[2] == 0) and lowest == pytest.approx(float(kt.min()))
     kt[7, 1] = np.nan
     assert scale_diagonal(kt, np.array([2.0]), out) == -np.inf
-    assert out[3, 0] == pytest.approx(2.0 * float(kt[3, 0]))
+    assert out[0, 3] == pytest.approx(2.0 * float(kt[3, 0]))
+
+
+def test_within_is_the_open_interval_test():
+    from grainheat.services.inference.kernels import within
+
+    values = np.array([0.2, 0.5, 0.9])
+    assert within(values, 0.0, 1.0) and not within(values, 0.2, 1.0)
+    assert not within(values, 0.0, 0.9) and within(values, -np.inf, np.inf)
+    for bad in (np.nan, np.inf, -np.inf):
+        assert not within(np.array([0.5, bad]), -np.inf, np.inf)
+    assert within(np.zeros(0), 0.0, 1.0)
