@@ -444,3 +444,20 @@ def test_docs_render_in_a_browser_without_network(server):
                          timeout=120)
     assert 'class="title">grainheat inference' in out.stdout, out.stderr[-2000:]
     assert "/v1/conductivity" in out.stdout
+
+
+def test_access_log_is_off_by_default_and_one_json_line_with_the_flag():
+    for args, expect in (((), 0), (("--access-log",), 2)):
+        proc, url = start_service(default_model_path(), *args)
+        try:
+            for _ in range(2):
+                httpx.post(url + "/v1/conductivity", content=GOOD,
+                           headers={"content-type": "application/json"})
+        finally:
+            stop_service(proc)
+        lines = [json.loads(line) for line in proc.stderr.read().splitlines()
+                 if line.startswith("{")]
+        assert len(lines) == expect
+        for line in lines:
+            assert line["route"] == "/v1/conductivity" and line["status"] == 200
+            assert line["items"] == 1 and line["ms"] > 0
