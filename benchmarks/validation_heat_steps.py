@@ -1,9 +1,11 @@
 """Validation scene, DEM heat on the frozen network: run time against error for the steps.
 
-The shipped 13 500-disk packing, bottom wall 100 K, 5000 s, BDF2. The reference is the
-staged default (``heat.DEFAULT_STEPS``) with every step 4 × finer. Errors: the largest
-|T − T_ref| over all disks at 500, 1000, 2000 and 5000 s, and over time (at the reference's
-whole seconds) for the mean and the probe cells A and B, in K.
+The shipped 13 500-disk packing, bottom wall 100 K, 5000 s: fixed BDF2 steps and the
+error-controlled extrapolated Euler (``solve_heat_adaptive``) at three tolerances. The
+reference is the staged default (``heat.DEFAULT_STEPS``) with every step 4 × finer (0.25 s
+after 400 s). Errors: the largest |T − T_ref| over all disks at 500, 1000, 2000 and 5000 s,
+and over time for the mean and the probe cells A and B (the reference interpolated
+linearly to each run's step times), in K.
 
     python benchmarks/validation_heat_steps.py --write
 """
@@ -17,7 +19,12 @@ import numpy as np
 from _tables import replace_section
 
 from grainheat.clients.fvm.grid import Grid
-from grainheat.clients.scenes.validation.heat import DEFAULT_STEPS, heated_graph, solve_heat
+from grainheat.clients.scenes.validation.heat import (
+    DEFAULT_STEPS,
+    heated_graph,
+    solve_heat,
+    solve_heat_adaptive,
+)
 from grainheat.clients.scenes.validation.packing import default_packing_path, load_packing
 from grainheat.clients.scenes.validation.sampling import CellSampler
 from grainheat.clients.scenes.validation.scene import OUTPUT_TIMES, ValidationSettings, probe_points
@@ -30,6 +37,7 @@ CANDIDATES = {
     "uniform 5 s": ((5000.0, 5.0),),
     "staged, 5 s after 400 s": DEFAULT_STEPS[:-1] + ((5000.0, 5.0),),
 }
+TOLERANCES = (1e-2, 3e-3, 1e-3)  # K, local error per step of the adaptive runs
 
 
 def main() -> None:
@@ -47,28 +55,33 @@ def main() -> None:
 
     def run(steps):
         t0 = time.perf_counter()
-        heat = solve_heat(graph, area, sampler.cell, cells, steps, "bdf2", OUTPUT_TIMES)
+        if isinstance(steps, float):
+            heat = solve_heat_adaptive(graph, area, sampler.cell, cells, steps,
+                                       snapshot_times=OUTPUT_TIMES)
+        else:
+            heat = solve_heat(graph, area, sampler.cell, cells, steps, "bdf2", OUTPUT_TIMES)
         return heat, time.perf_counter() - t0
 
     reference, _ = run(tuple((until, dt / 4) for until, dt in DEFAULT_STEPS))
-    whole = np.abs(reference.times - np.rint(reference.times)) < 1e-9
-    lines = [f"{packing.n} disks, {len(graph.pairs)} contacts, 5000 s, BDF2; reference: the "
-             "staged steps 4 × finer.", "",
-             "| steps | steps taken | wall time (s) | max over disks (K) | mean over time (K) "
-             "| A over time (K) | B over time (K) |", "|---|---|---|---|---|---|---|"]
-    for name, steps in CANDIDATES.items():
+    lines = [f"{packing.n} disks, {len(graph.pairs)} contacts, 5000 s; reference: the "
+             "staged BDF2 steps 4 × finer.", "",
+             "| steps | steps taken | factorizations | wall time (s) | max over disks (K) | "
+             "mean over time (K) | A over time (K) | B over time (K) |",
+             "|---|---|---|---|---|---|---|---|"]
+    candidates = {**{f"BDF2 {name}": steps for name, steps in CANDIDATES.items()},
+                  **{f"adaptive, tolerance {tol:g} K": tol for tol in TOLERANCES}}
+    for name, steps in candidates.items():
         heat, seconds = run(steps)
         disks = max(np.abs(heat.snapshots[t] - reference.snapshots[t]).max()
                     for t in OUTPUT_TIMES)
-        # compare at the candidate's own times that are whole seconds of the reference
-        times = heat.times[np.abs(heat.times - np.rint(heat.times)) < 1e-9]
-        ref_index = np.searchsorted(reference.times[whole], times)
-        own = np.searchsorted(heat.times, times)
-        errs = [np.abs(a[own] - b[whole][ref_index]).max() for a, b in
-                ((heat.mean, reference.mean), (heat.cells[:, 0], reference.cells[:, 0]),
-                 (heat.cells[:, 1], reference.cells[:, 1]))]
-        lines.append(f"| {name} | {len(heat.times) - 1} | {seconds:.2f} | {disks:.1e} | "
-                     + " | ".join(f"{e:.1e}" for e in errs) + " |")
+        errs = [np.abs(own - np.interp(heat.times, reference.times, ref)).max()
+                for own, ref in ((heat.mean, reference.mean),
+                                 (heat.cells[:, 0], reference.cells[:, 0]),
+                                 (heat.cells[:, 1], reference.cells[:, 1]))]
+        factorizations = heat.counts["factorizations"] if heat.counts else \
+            2 * len(heat.steps)
+        lines.append(f"| {name} | {len(heat.times) - 1} | {factorizations} | {seconds:.2f} | "
+                     f"{disks:.1e} | " + " | ".join(f"{e:.1e}" for e in errs) + " |")
     body = "\n".join(lines)
     print(body)
     if args.write:

@@ -9,7 +9,8 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = {"services.dem": 0, "services.rve": 1, "db": 2, "services.worker": 3,
           "services.training": 3, "services.inference": 4, "clients": 5}
 # leaves: importable by all, they import nothing of grainheat
-LEAVES = {"services.cli_common", "services.toml_config", "services.executor"}
+LEAVES = {"services.cli_common", "services.toml_config", "services.executor",
+          "services.stepping"}
 TOPS = ("services", "clients", "db")
 
 

@@ -256,6 +256,26 @@ class FrozenNetwork:
         return out_steps * dt, np.array(outputs)
 
 
+    def integrate_adaptive(self, temperature: np.ndarray, t_end: float, tolerance: float,
+                           output_times=(), first_step: float | None = None,
+                           steady_stop: bool = True, observe=None):
+        """Error-controlled integration to ``t_end`` (s) with a local error ≤ ``tolerance``
+        (K) per step (:func:`grainheat.services.stepping.integrate_adaptive`: extrapolated
+        implicit Euler, one factorization per step-size rung). Returns its
+        :class:`AdaptiveResult` (output times, states, step times, counts)."""
+        from ..stepping import integrate_adaptive
+
+        def factor(h: float):
+            return self._factor(1.0, h).solve
+
+        before = self.factorizations
+        result = integrate_adaptive(factor, self.capacity, self.source, temperature, t_end,
+                                    tolerance, output_times, first_step=first_step,
+                                    steady_stop=steady_stop, observe=observe)
+        assert self.factorizations - before == result.factorizations
+        return result
+
+
 @njit(cache=True)
 def integrate_explicit_heat(n_steps, dt, x, radius, mass, heat_capacity, start, nbr,
                             temperature, conductivity, wall_pos, wall_temp, wall_fixed,

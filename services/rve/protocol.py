@@ -12,6 +12,12 @@ one step changes η by ~10⁻⁶, the stop lies within the tolerance (tested); a
 η already below target − tolerance (a target too close to jamming for the arming rule) is an
 error, never a silent miss.
 
+Fast approach (optional, ``approach_speed``). While the packing is loose no disk carries a
+load, so the walls may move faster: at ``approach_speed`` until the box porosity reaches
+max(``approach_porosity``, target + :data:`APPROACH_MARGIN`), well above jamming (the
+compression stops at a box porosity of about target + 0.01), then at the method's speed
+for the rest. BENCHMARKS.md compares the two protocols' statistics.
+
 Relaxation. Walls fixed, the run continues until the packing is in mechanical equilibrium:
 the kinetic energy (translation + rotation) is below ``kinetic_ratio`` of the elastic energy
 *and* the unbalanced-force ratio — mean |Σ f| over the disks over the mean normal contact
@@ -40,6 +46,7 @@ from .homogenize import Homogenized, homogenize
 from .hull import HullError
 
 CODE_VERSION = "rve-1"
+APPROACH_MARGIN = 0.1  # the fast approach ends at least this far above the target porosity
 
 
 class ProtocolSettings(BaseModel):
@@ -51,6 +58,14 @@ class ProtocolSettings(BaseModel):
                                     description="box porosity of the random layout (55–65 %)")
     wall_speed: float | None = Field(None, gt=0,
                                      description="vertical-wall speed, m/s; None: mean radius/s")
+    approach_speed: float | None = Field(None, gt=0, le=5.0,
+                                         description="vertical-wall speed while the packing is "
+                                                     "loose, m/s; None: no fast approach")
+    approach_porosity: float = Field(0.23, gt=0, lt=1,
+                                     description="box porosity where the fast approach ends "
+                                                 "(at least target + 0.1)")
+    approach_quench: bool = Field(True, description="bring every disk to rest when the fast "
+                                                    "approach ends")
     porosity_tolerance: float = Field(1e-3, gt=0, lt=0.1,
                                       description="the walls stop with η in [target, target + tol]")
     arm_fraction: float = Field(0.5, ge=0, le=1,
@@ -108,6 +123,7 @@ class RveResult:
     unbalanced_ratio: float
     time_step: float
     wall_time: dict = field(default_factory=dict)
+    approach_steps: int = 0  # of compression_steps, at the approach speed
 
     def contact_geometry(self) -> dict:
         """Per contact: pairs [m, 2], widths a_p/1 m (m), lengths l_p (m), normals [m, 2]."""
@@ -134,6 +150,7 @@ class RveResult:
                                            "xy": h.conductivity[0, 1]},
             "counts": h.counts, "hull_area_m2": h.hull_area,
             "steps": {"compression": self.compression_steps,
+                      "approach": self.approach_steps,
                       "relaxation": self.relaxation_steps},
             "converged": self.converged,
             "equilibrium": {"kinetic_ratio": self.kinetic_ratio,
@@ -218,6 +235,27 @@ def compress(sim: DemSimulation, target: float, settings: ProtocolSettings,
             last = (steps, eta)
 
 
+def approach(sim: DemSimulation, speed: float, box_porosity: float,
+             progress: Progress | None = None) -> int:
+    """Run the walls ``speed / (their speed)`` times faster until the box porosity is
+    ``box_porosity`` (nothing if it is already below), then back at their own speed;
+    returns the steps."""
+    velocity = sim.walls.velocity.copy()
+    try:
+        steps = steps_to_box_porosity(sim, box_porosity)
+    except ValueError:
+        return 0
+    if steps == 0:
+        return 0
+    sim.walls.velocity[:] = velocity * (speed / float(np.max(np.abs(velocity))))
+    steps = steps_to_box_porosity(sim, box_porosity)
+    report = sim.run(steps)
+    sim.walls.velocity[:] = velocity
+    if progress is not None:
+        progress("approach", report.steps, None)
+    return report.steps
+
+
 def _check_cap(sim: DemSimulation, settings: ProtocolSettings) -> int:
     """Steps until the box porosity falls by ``max_check_porosity_change`` (≤ max_check_steps)."""
     box = sim.box_porosity()
@@ -253,7 +291,15 @@ def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
                             seed=spec.seed, ratio=spec.ratio, speed=p.wall_speed,
                             material=spec.material, sizes=spec.sizes,
                             settings=spec.run.model_copy(update={"thermal": False}))
+    approach_steps = 0
+    if p.approach_speed is not None:
+        until = max(p.approach_porosity, spec.porosity + APPROACH_MARGIN)
+        approach_steps = approach(sim, p.approach_speed, until, progress)
+        if p.approach_quench:
+            sim.particles.velocity[:] = 0.0
+            sim.particles.spin[:] = 0.0
     compression_steps, eta_stop = compress(sim, spec.porosity, p, progress)
+    compression_steps += approach_steps
     t1 = time.perf_counter()
     relax_steps, converged, kinetic, unbalanced = relax(sim, p, progress)
     t2 = time.perf_counter()
@@ -262,6 +308,7 @@ def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
     return RveResult(spec=spec, homogenized=h, position=sim.particles.position.copy(),
                      radius=sim.particles.radius.copy(), walls=sim.walls.position.copy(),
                      porosity_at_stop=eta_stop, compression_steps=compression_steps,
+                     approach_steps=approach_steps,
                      relaxation_steps=relax_steps, converged=converged,
                      kinetic_ratio=kinetic, unbalanced_ratio=unbalanced, time_step=sim.dt,
                      wall_time={"compression": t1 - t0, "relaxation": t2 - t1,

@@ -49,7 +49,8 @@ class HeatSolution:
         snapshots: {time (s): disk temperatures K [n]}. active: bool [n], disks with a
         contact. energy_residual: relative residual of the discrete energy balance.
         heat_in_j: heat let in by the bottom wall over the run, J (per metre).
-        steps: the (until, dt) stages, s. scheme. wall_time: s.
+        steps: the (until, dt) stages, s (empty for an adaptive run). scheme. wall_time: s.
+        counts: what an adaptive run did (steps, rejections, solves, factorizations).
     """
 
     times: np.ndarray
@@ -62,6 +63,7 @@ class HeatSolution:
     steps: tuple
     scheme: str
     wall_time: float
+    counts: dict | None = None  # adaptive runs: steps, rejected, solves, factorizations
 
 
 def heated_graph(packing: Packing, material: Material,
@@ -166,6 +168,45 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
                         energy_residual=float(residual), heat_in_j=heat_in,
                         steps=tuple(steps), scheme=scheme,
                         wall_time=time.perf_counter() - t0)
+
+
+def solve_heat_adaptive(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.ndarray,
+                        cells: Sequence[np.ndarray] | np.ndarray, tolerance: float,
+                        t_end: float = 5000.0,
+                        snapshot_times=(500.0, 1000.0, 2000.0, 5000.0),
+                        first_step: float = 0.01) -> HeatSolution:
+    """:func:`solve_heat` with error-controlled steps (``FrozenNetwork.integrate_adaptive``,
+    local error ≤ ``tolerance`` K per step) instead of fixed stages; the snapshot times are
+    hit exactly. The energy balance uses the trapezoidal rule for the wall's heat over the
+    accepted steps, so its residual is a quadrature error, not round-off."""
+    t0 = time.perf_counter()
+    net = FrozenNetwork(graph)
+    active = active_disks(graph)
+    w = np.where(active, weight, 0.0)
+    w_total = w.sum()
+    masks = [np.nonzero(np.isin(cell_of_disk, np.atleast_1d(c)) & active)[0] for c in cells]
+    temperature = np.zeros(graph.n)
+    times, mean, cell_rows, flows = [0.0], [], [], [net.wall_heat_flow(temperature)]
+
+    def record(t: float, state: np.ndarray) -> None:
+        mean.append(w @ state / w_total)
+        cell_rows.append([w[m] @ state[m] / w[m].sum() for m in masks])
+        if t > 0:
+            times.append(t)
+            flows.append(net.wall_heat_flow(state))
+
+    record(0.0, temperature)
+    result = net.integrate_adaptive(temperature, t_end, tolerance, snapshot_times,
+                                    first_step=first_step, steady_stop=False, observe=record)
+    snapshots = {float(t): state.copy() for t, state in zip(result.times, result.states)
+                 if any(abs(t - x) < 1e-9 for x in snapshot_times)}
+    heat_in = float(np.trapezoid(flows, times))
+    total = float(graph.heat_capacity @ result.states[-1])
+    residual = abs(total - heat_in) / max(abs(total), 1e-300)
+    return HeatSolution(times=np.array(times), mean=np.array(mean), cells=np.array(cell_rows),
+                        snapshots=snapshots, active=active, energy_residual=float(residual),
+                        heat_in_j=heat_in, steps=(), scheme=f"adaptive, {tolerance:g} K",
+                        wall_time=time.perf_counter() - t0, counts=result.counts())
 
 
 def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph,
