@@ -14,10 +14,13 @@ SPECIAL = ("model_path", "db_path")  # --model and --db, which also choose the m
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from .settings import ServiceSettings
-
     p = sub.add_parser("serve", help="the inference service (FastAPI + onnxruntime)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.set_defaults(func=cmd_serve)
+    try:  # the flags come from the settings model, which needs the serve extra
+        from .settings import ServiceSettings
+    except ImportError:
+        return  # cmd_serve then names the missing extra
     p.add_argument("--model", type=Path, default=None,
                    help="the .onnx file (default: the newest model in the database, else the "
                         "shipped db/data/surrogate.onnx)")
@@ -33,7 +36,6 @@ def register(sub: argparse._SubParsersAction) -> None:
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
             p.add_argument(flag, type=field.annotation, default=None, help=text)
-    p.set_defaults(func=cmd_serve)
 
 
 def choose_model(model: Path | None, db: Path | None) -> Path:
@@ -62,14 +64,19 @@ def choose_model(model: Path | None, db: Path | None) -> Path:
 def cmd_serve(args: argparse.Namespace) -> dict:
     import logging
 
-    import uvicorn
     from pydantic import ValidationError
 
     from grainheat.services.dem.params import ParameterError, describe_validation_error
 
-    from .app import create_app
-    from .protocol import guarded_protocol
-    from .settings import ServiceSettings
+    try:
+        import uvicorn
+
+        from .app import create_app
+        from .protocol import guarded_protocol
+        from .settings import ServiceSettings
+    except ImportError as err:
+        raise ParameterError(f"grainheat serve needs the serve extra ({err.name} is missing): "
+                             "pip install 'grainheat[serve]'") from None
 
     given = {name: getattr(args, name) for name in ServiceSettings.model_fields
              if name not in SECRET and name not in SPECIAL

@@ -49,7 +49,7 @@ class ConductivityRequest(BaseModel):
     fabric_xy: list[float] | None = None
     conductivity: float | list[float] = Field(description="material k, W/(m·K), > 0: one "
                                                           "for the batch or one per item")
-    outside: Outside = Field(DEFAULT_MODE, description=OUTSIDE_DOC)
+    outside: Outside = Field("clamp", description=OUTSIDE_DOC)  # DEFAULT_MODE
 
 
 class ConductivityResponse(BaseModel):

@@ -124,28 +124,33 @@ def test_bench_fvm_reproduces_the_openfoam_baseline_mean():
 
 
 def test_bench_serve_round_trips_on_loopback():
-    """A real ``grainheat serve`` on 127.0.0.1, 5 repeats per batch size, 0.5 s of load.
+    """A real ``grainheat serve`` and a bare echo on 127.0.0.1, 5 repeats per batch size,
+    0.5 s of load.
 
-    Each batch size (1, 1280, 10⁵) must report positive finite medians with p99 ≥ median, and
-    each ratio must be that median over the in-process one (no bound on the ratio itself: with
-    5 repeats on 2 shared cores the in-process floor is too noisy for one); the load phase must
-    have completed requests over at least the asked 0.5 s, and its items/s must equal
-    requests × 1280 over the measured seconds.
+    Each batch size (1, 1280, 10⁵) must report positive finite medians with p99 ≥ median for
+    the service and an echo median, and each ratio must be the service's median over the
+    echo's (no bound on the ratio itself: 5 repeats on 2 shared cores are too noisy); the
+    goals must repeat the table; the load phase must have completed requests over at least
+    the asked 0.5 s, and its items/s must equal requests × 1280 over the measured seconds.
     """
     r = _json("bench", "serve", "--repeats", "5", "--seconds", "0.5")
     assert [b["items"] for b in r["batches"]] == [1, 1280, 100_000]
     for batch in r["batches"]:
-        assert _finite(batch["in_process_median_s"]) and batch["in_process_median_s"] > 0
         for mode in ("json", "binary"):
             m = batch[mode]
-            assert _finite(m["median_s"], m["p99_s"]) and 0 < m["median_s"] <= m["p99_s"]
-            assert m["ratio_to_in_process"] == pytest.approx(
-                m["median_s"] / batch["in_process_median_s"], rel=1e-12)
+            assert _finite(m["median_s"], m["p99_s"], m["echo_median_s"])
+            assert 0 < m["median_s"] <= m["p99_s"] and m["echo_median_s"] > 0
+            assert m["ratio_to_echo"] == pytest.approx(m["median_s"] / m["echo_median_s"],
+                                                       rel=1e-12)
+    by_items = {b["items"]: b for b in r["batches"]}
+    assert r["goals"]["binary_1280_over_echo"] == by_items[1280]["binary"]["ratio_to_echo"]
+    assert r["goals"]["json_100000_s"] == by_items[100_000]["json"]["median_s"]
+    floor = r["in_process_1280"]
+    assert floor["ratio"] == pytest.approx(floor["surrogate_s"] / floor["bare_onnxruntime_s"])
     load = r["concurrent"]
     assert load["clients"] == 4 and load["requests"] >= 1 and load["seconds"] >= 0.5
     assert load["items_per_s"] == pytest.approx(load["requests"] * 1280 / load["seconds"],
                                                 rel=1e-9)
-    assert r["bare_echo_1280_binary"]["median_s"] > 0
 
 
 # ----------------------------------------------------------------------------- database

@@ -169,6 +169,29 @@ def test_healthz_answers_while_big_bodies_are_parsed():
     assert len(latencies) > 10 and max(latencies) < 0.5, max(latencies)
 
 
+def _peak_rss_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024
+    pytest.skip("no /proc/<pid>/status VmHWM on this system")
+
+
+def test_a_body_of_commas_is_refused_without_being_buffered():
+    """60 MiB of ``0,`` (30·10⁶ items): a 413, and the server's peak memory grows by less
+    than 30 MiB (buffering the body would take ≥ 60 MiB, joining it twice that)."""
+    junk = b'{"porosity": [' + b"0," * (30 * 1024 * 1024) + b'0]}'
+    proc, url = start_service(default_model_path())
+    try:
+        before = _peak_rss_mib(proc.pid)
+        with _connect(url, timeout=60) as sock:
+            sock.sendall(_request("/v1/conductivity", junk))
+            status, _, body = _response(sock)
+        assert status == 413 and b"items" in body
+        assert _peak_rss_mib(proc.pid) - before < 30
+    finally:
+        stop_service(proc)
+
+
 def test_slow_clients_are_cut_off():
     """A socket that sends nothing, half its headers, or half its body is closed (or given
     a 408) within the timeouts (1 s here) instead of being held for ever."""

@@ -57,8 +57,14 @@ def test_validity_region_classifies_known_points():
 def test_card_detects_corrupt_and_mismatched_files(tmp_path):
     model = tmp_path / "m.onnx"
     model.write_bytes(b"pretend graph bytes")
-    write_card(model, {"validity": {}, "metrics": {}, "dataset_sha256": "d"})
+    write_card(model, {"validity": {}, "metrics": {}, "dataset_sha256": "d", "probes": {},
+                       "inputs": {"name": "x"}})
     assert load_card(model)["sha256"] == sha256_file(model)
+    card = json.loads((tmp_path / "m.card.json").read_text())
+    (tmp_path / "m.card.json").write_text(json.dumps({**card, "metrics": {"r2": 1.0}}))
+    with pytest.raises(ModelFileError, match="changed after it was written"):
+        load_card(model)  # the card edited: its digest no longer matches
+    (tmp_path / "m.card.json").write_text(json.dumps(card))
     model.write_bytes(b"pretend graph bytez")  # one byte changed
     with pytest.raises(ModelFileError, match="does not match its card"):
         load_card(model)
