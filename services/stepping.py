@@ -117,7 +117,7 @@ def integrate_adaptive(factor: Callable[[float], Solver], capacity: np.ndarray,
             result.states[out] = state
             out += 1
         if steady_stop and out < wanted.size and rate * (t_end - t) < tolerance:
-            result.stopped_at = t
+            result.stopped_at = float(t)
             result.states[out:] = state
             break
         if not landing:

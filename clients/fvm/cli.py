@@ -42,7 +42,9 @@ def cmd_run(args: argparse.Namespace) -> dict:
     check_out_folder(args.out)
     scene, base = load_scene(args.scene)
     scene.check_limits(args.max_cells, args.max_steps, args.max_memory)
-    with tqdm(total=scene.time.steps(), desc="fvm", unit="step", unit_scale=True, leave=False,
+    adaptive = scene.time.tolerance is not None  # the bar counts simulated seconds then
+    with tqdm(total=scene.time.end if adaptive else scene.time.steps(), desc="fvm",
+              unit="s" if adaptive else "step", unit_scale=True, leave=False,
               mininterval=0.5) as bar:
         try:
             return run_scene(scene, base, args.out, progress=bar.update)

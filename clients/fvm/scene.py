@@ -159,14 +159,21 @@ class BoundarySpec(_Strict):
 
 
 class TimeSpec(_Strict):
-    dt: float = Field(gt=0, description="s")
+    dt: float = Field(gt=0, description="s; with a tolerance, the first step")
     end: float = Field(gt=0, description="s")
     scheme: Literal["euler", "crank-nicolson", "bdf2"] = "euler"
+    tolerance: float | None = Field(None, gt=0, le=1e3,
+                                    description="K: error-controlled steps (local error per "
+                                                "step) instead of the fixed dt")
+    steady_stop: bool = Field(True, description="with a tolerance: stop once the field can "
+                                                "no longer change by the tolerance")
 
     @model_validator(mode="after")
     def _whole_steps(self):
         if self.dt > self.end:
             raise ValueError(f"dt ({self.dt:g} s) is longer than end ({self.end:g} s)")
+        if self.tolerance is not None:
+            return self  # adaptive: any time in [0, end] is reachable
         steps = self.end / self.dt
         if abs(steps - round(steps)) > 1e-9 * steps:
             raise ValueError(f"end ({self.end:g} s) is not a whole number of steps dt = "
@@ -224,11 +231,11 @@ class Scene(_Strict):
             if not 0 <= time_s <= t.end:
                 raise ValueError(f"output.times[{i}]: {time_s:g} s is outside [0, end = "
                                  f"{t.end:g} s]")
-            if t.step_of(time_s) is None:
+            if t.tolerance is None and t.step_of(time_s) is None:
                 raise ValueError(f"output.times[{i}]: {time_s:g} s is not a multiple of dt = "
                                  f"{t.dt:g} s")
         for i, entry in enumerate(self.schedule):
-            if entry.time >= t.end or t.step_of(entry.time) is None:
+            if entry.time >= t.end or (t.tolerance is None and t.step_of(entry.time) is None):
                 raise ValueError(f"schedule[{i}].time: {entry.time:g} s must be a multiple of "
                                  f"dt = {t.dt:g} s before end = {t.end:g} s")
         lx, ly = self.domain.lx, self.domain.ly
@@ -363,6 +370,67 @@ def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
     return FieldProvider(field)
 
 
+def _march_fixed(scene: Scene, solver, cells, schedule, update, progress):
+    """Fixed dt: march between online updates, in chunks for the progress bar. Returns
+    (times [m + 1], probes [m + 1, p], mean [m + 1], snapshots {output time: T})."""
+    n_steps = scene.time.steps()
+    change_steps = [int(round(e.time / scene.time.dt)) for e in schedule]
+    out_steps = {int(round(t / scene.time.dt)): t for t in scene.output["times"]}
+    probe_table = np.empty((n_steps + 1, cells.size))
+    mean_series = np.empty(n_steps + 1)
+    probe_table[0], mean_series[0] = solver.temperature[cells], solver.mean_temperature()
+    snapshots = {out_steps[0]: solver.temperature.copy()} if 0 in out_steps else {}
+    bounds = sorted({0, n_steps, *[s for s in change_steps if 0 <= s < n_steps],
+                     *range(0, n_steps, CHUNK_STEPS)})
+    pending = list(zip(change_steps, schedule))
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        while pending and pending[0][0] <= a:
+            update(pending.pop(0)[1])
+        wanted = [s - a for s in out_steps if a < s <= b]
+        rec = solver.march(b - a, cells, wanted)
+        probe_table[a + 1:b + 1], mean_series[a + 1:b + 1] = rec["probes"], rec["mean"]
+        for k, s in enumerate(sorted(wanted)):
+            snapshots[out_steps[s + a]] = rec["snapshots"][k]
+        if progress is not None:
+            progress(b - a)
+    return np.arange(n_steps + 1) * scene.time.dt, probe_table, mean_series, snapshots
+
+
+def _march_adaptive(scene: Scene, solver, cells, schedule, update, progress):
+    """Error-controlled steps from one online update to the next (each update time is hit
+    exactly; the steady-state stop is allowed only after the last). Returns what
+    :func:`_march_fixed` does (the times are the accepted steps) and the counts."""
+    t_spec = scene.time
+    times, probes, means = [0.0], [solver.temperature[cells].copy()], \
+        [solver.mean_temperature()]
+    outputs = sorted(scene.output["times"])
+    snapshots = {0.0: solver.temperature.copy()} if outputs and outputs[0] == 0 else {}
+    counts = {"steps": 0, "rejected_steps": 0, "solves": 0, "factorizations": 0,
+              "steady_state_stop_s": None}
+    bounds = [0.0, *[e.time for e in schedule if 0 < e.time < t_spec.end], t_spec.end]
+    pending = list(schedule)
+    for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        while pending and pending[0].time <= a:
+            update(pending.pop(0))
+        last = k == len(bounds) - 2
+        rec = solver.integrate_adaptive(b - a, t_spec.tolerance,
+                                        [t - a for t in outputs if a < t <= b], cells,
+                                        first_step=min(t_spec.dt, b - a),
+                                        steady_stop=last and t_spec.steady_stop)
+        times.extend((a + rec["times"]).tolist())
+        probes.extend(rec["probes"])
+        means.extend(rec["mean"])
+        snapshots.update({t: rec["snapshots"][t - a] for t in outputs if a < t <= b})
+        for key in ("steps", "rejected_steps", "solves", "factorizations"):
+            counts[key] += rec["counts"][key]
+        if rec["counts"]["steady_state_stop_s"] is not None:
+            counts["steady_state_stop_s"] = a + rec["counts"]["steady_state_stop_s"]
+        if progress is not None:
+            progress(b - a)
+    return (np.array(times), np.array(probes, dtype=float).reshape(len(times), cells.size),
+            np.array(means), snapshots, counts)
+
+
 def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
               keep_arrays: bool = False) -> dict:
     """Run a scene; returns probes, mean temperature, profiles and the coupling report.
@@ -379,36 +447,29 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     provider = provider_of(scene.conductivity, grid, base)
     bcs = {side: BoundaryCondition(**scene.boundary[side].model_dump())
            if side in scene.boundary else BoundaryCondition() for side in SIDES}
-    n_steps = scene.time.steps()
+    adaptive = scene.time.tolerance is not None
+    n_steps = 0 if adaptive else scene.time.steps()
     loop = OnlineCoupling.start(provider, micro, mat.density, mat.heat_capacity, grid=grid,
                                 bcs=bcs, temperature=scene.initial["temperature"],
                                 dt=scene.time.dt, scheme=scene.time.scheme)
     solver = loop.solver
     schedule = sorted(scene.schedule, key=lambda e: e.time)
-    change_steps = [int(round(e.time / scene.time.dt)) for e in schedule]
-    out_steps = {int(round(t / scene.time.dt)): t for t in scene.output["times"]}
     probes = {p.name: grid.nearest_cell(p.x, p.y) for p in scene.probes}
     cells = np.array(list(probes.values()), dtype=np.int64)
-    probe_table = np.empty((n_steps + 1, cells.size))
-    mean_series = np.empty(n_steps + 1)
-    probe_table[0], mean_series[0] = solver.temperature[cells], solver.mean_temperature()
-    snapshots = {out_steps[0]: solver.temperature.copy()} if 0 in out_steps else {}
-    # march between online updates, in chunks for the progress bar
-    bounds = sorted({0, n_steps, *[s for s in change_steps if 0 <= s < n_steps],
-                     *range(0, n_steps, CHUNK_STEPS)})
-    pending = list(zip(change_steps, schedule))
     diagonal = not np.any(solver.conductivity[:, 2])
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        while pending and pending[0][0] <= a:
-            loop.update(microstructure_of(pending.pop(0)[1], grid, mat.conductivity, base))
-            diagonal = diagonal and not np.any(solver.conductivity[:, 2])
-        wanted = [s - a for s in out_steps if a < s <= b]
-        rec = solver.march(b - a, cells, wanted)
-        probe_table[a + 1:b + 1], mean_series[a + 1:b + 1] = rec["probes"], rec["mean"]
-        for k, s in enumerate(sorted(wanted)):
-            snapshots[out_steps[s + a]] = rec["snapshots"][k]
-        if progress is not None:
-            progress(b - a)
+
+    def update(entry) -> None:
+        nonlocal diagonal
+        loop.update(microstructure_of(entry, grid, mat.conductivity, base))
+        diagonal = diagonal and not np.any(solver.conductivity[:, 2])
+
+    if adaptive:
+        times, probe_table, mean_series, snapshots, counts = _march_adaptive(
+            scene, solver, cells, schedule, update, progress)
+    else:
+        times, probe_table, mean_series, snapshots = _march_fixed(
+            scene, solver, cells, schedule, update, progress)
+        counts = {"steps": n_steps}
     probe_series = {name: probe_table[:, c] for c, name in enumerate(probes)}
     bounded = maximum_principle(scene, diagonal, [probe_table, mean_series,
                                                   solver.temperature, *snapshots.values()])
@@ -419,15 +480,17 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
             f"[{bounded['bounds_k'][0]:.6g}, {bounded['bounds_k'][1]:.6g}] K"
             + (" (Crank–Nicolson rings at this dt: use bdf2 or euler)"
                if scene.time.scheme == "crank-nicolson" else ""))
-    times = np.arange(n_steps + 1) * scene.time.dt
+    at = {t: int(np.argmin(np.abs(times - t))) for t in scene.output["times"]}
     profiles = {p.name: _profile(grid, p, snapshots) for p in scene.profiles}
     result = {
-        "cells": grid.n, "steps": n_steps, "dt_s": scene.time.dt, "scheme": scene.time.scheme,
+        "cells": grid.n, "steps": counts["steps"], "dt_s": scene.time.dt,
+        "scheme": f"adaptive, {scene.time.tolerance:g} K" if adaptive else scene.time.scheme,
+        "stepping": counts,
         "maximum_principle": bounded,
         "final_mean_temperature_k": float(mean_series[-1]),
-        "mean_temperature_k": {f"{t:g}": float(mean_series[scene.time.step_of(t)])
+        "mean_temperature_k": {f"{t:g}": float(mean_series[at[t]])
                                for t in scene.output["times"]},
-        "probes_k": {name: {f"{t:g}": float(series[scene.time.step_of(t)])
+        "probes_k": {name: {f"{t:g}": float(series[at[t]])
                             for t in scene.output["times"]} for name, series in
                      probe_series.items()},
         "coupling": {"provider": scene.conductivity.provider,
@@ -441,7 +504,7 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                    "time_assembly_s": solver.stats.time_assembly,
                    "time_factorization_s": solver.stats.time_factorization,
                    "time_steps_s": solver.stats.time_steps,
-                   "time_per_step_s": solver.stats.time_steps / max(n_steps, 1),
+                   "time_per_step_s": solver.stats.time_steps / max(counts["steps"], 1),
                    "warnings": solver.stats.warnings},
     }
     if out is not None:

@@ -228,6 +228,57 @@ class TransientSolver:
             raise FloatingPointError(f"non-finite temperature at t = {self.time} s")
         return {"probes": probes, "mean": mean, "snapshots": snapshots[:, inverse]}
 
+    def integrate_adaptive(self, duration: float, tolerance: float, output_times=(),
+                           probe_cells=(), first_step: float | None = None,
+                           steady_stop: bool = True) -> dict:
+        """Advance ``duration`` s with error-controlled steps (local error ≤ ``tolerance`` K
+        per step; :func:`grainheat.services.stepping.integrate_adaptive`, whatever
+        ``scheme`` says), hitting ``output_times`` (s from now) exactly.
+
+        Returns {"times": accepted step times from now [m], "probes": [m, p], "mean": [m],
+        "snapshots": {output time or the end: T [n]}, "counts": steps, rejections, solves,
+        factorizations, the steady-state stop}.
+        """
+        from grainheat.services.stepping import integrate_adaptive
+
+        probe_cells = np.asarray(probe_cells, dtype=np.int64)
+        stats = self.stats
+
+        def factor(h: float):
+            t0 = time.perf_counter()
+            solve = spla.splu((sp.diags(self.capacity) + h * self.operator.matrix).tocsc()).solve
+            stats.factorizations += 1
+            stats.time_factorization += time.perf_counter() - t0
+            return solve
+
+        times, probes, mean = [], [], []
+
+        def observe(t: float, state: np.ndarray) -> None:
+            times.append(t)
+            probes.append(state[probe_cells])
+            mean.append(float(self.grid.volumes @ state / self.grid.volumes.sum()))
+
+        t0, factoring = time.perf_counter(), stats.time_factorization
+        result = integrate_adaptive(factor, self.capacity,
+                                    self.operator.source + self.volume_source,
+                                    self.temperature, duration, tolerance, output_times,
+                                    first_step=first_step, steady_stop=steady_stop,
+                                    observe=observe)
+        self.temperature = result.states[-1].copy()
+        self._previous = None
+        self.time += duration
+        stats.steps += result.steps
+        stats.time_steps += time.perf_counter() - t0 - (stats.time_factorization - factoring)
+        if not np.all(np.isfinite(self.temperature)):
+            raise FloatingPointError(f"non-finite temperature at t = {self.time} s")
+        wanted = {*np.asarray(output_times, dtype=float).tolist(), float(duration)}
+        return {"times": np.array(times),
+                "probes": np.array(probes, dtype=float).reshape(len(times), probe_cells.size),
+                "mean": np.array(mean),
+                "snapshots": {float(t): state for t, state in zip(result.times, result.states)
+                              if float(t) in wanted},
+                "counts": result.counts()}
+
     def _banded_factor(self):
         """(perm, inverse, lower, upper, 1/diag) for the fast path, or None where it does not
         apply."""
