@@ -67,7 +67,7 @@ def compare(runs: list[dict]) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--approach-speed", type=float, default=0.1, help="m/s")
+    parser.add_argument("--approach-speed", type=float, default=0.05, help="m/s")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()

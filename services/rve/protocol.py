@@ -12,11 +12,15 @@ one step changes η by ~10⁻⁶, the stop lies within the tolerance (tested); a
 η already below target − tolerance (a target too close to jamming for the arming rule) is an
 error, never a silent miss.
 
-Fast approach (optional, ``approach_speed``). While the packing is loose no disk carries a
-load, so the walls may move faster: at ``approach_speed`` until the box porosity reaches
-max(``approach_porosity``, target + :data:`APPROACH_MARGIN`), well above jamming (the
-compression stops at a box porosity of about target + 0.01), then at the method's speed
-for the rest. BENCHMARKS.md compares the two protocols' statistics.
+Fast approach (the default; ``approach_speed = None`` is the method's protocol). While the
+packing is loose no disk carries a load, so the walls may move faster: at ``approach_speed``
+(0.05 m/s, 10× the method's) until the box porosity reaches max(``approach_porosity``,
+target + :data:`APPROACH_MARGIN`), well above jamming (the compression stops at a box
+porosity of about target + 0.01); then every disk is brought to rest (``approach_quench``:
+without it, the disks the fast walls set moving keep the packing stirred and K̃ came out
+4–38 % low) and the walls go on at the method's speed. For η = 0.10, 0.13, 0.18 and 10 seeds
+each, the means of (K̃xx + K̃yy)/2 and f agree within 2 standard errors and their spreads
+within the 95 % F bounds (BENCHMARKS.md, ``benchmarks/rve_fast_approach.py``).
 
 Relaxation. Walls fixed, the run continues until the packing is in mechanical equilibrium:
 the kinetic energy (translation + rotation) is below ``kinetic_ratio`` of the elastic energy
@@ -58,9 +62,10 @@ class ProtocolSettings(BaseModel):
                                     description="box porosity of the random layout (55–65 %)")
     wall_speed: float | None = Field(None, gt=0,
                                      description="vertical-wall speed, m/s; None: mean radius/s")
-    approach_speed: float | None = Field(None, gt=0, le=5.0,
+    approach_speed: float | None = Field(0.05, gt=0, le=5.0,
                                          description="vertical-wall speed while the packing is "
-                                                     "loose, m/s; None: no fast approach")
+                                                     "loose, m/s (10× the method's); None: the "
+                                                     "method's speed all the way")
     approach_porosity: float = Field(0.23, gt=0, lt=1,
                                      description="box porosity where the fast approach ends "
                                                  "(at least target + 0.1)")

@@ -31,6 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wall-speed", type=float, default=None,
                    help="with --regenerate: wall speed after the fast approach, m/s "
                         "(default 0.02)")
+    p.add_argument("--tolerance", type=float, default=None, metavar="K",
+                   help="error-controlled FVM steps with this local error per step (default: "
+                        "the method's implicit Euler at dt = 1 s)")
+    p.add_argument("--heat-tolerance", type=float, default=None, metavar="K",
+                   help="error-controlled DEM heat on the frozen network (default: the staged "
+                        "BDF2 steps)")
     p.add_argument("--out", type=Path, default=None,
                    help="write the report there: validation.md and figures/validation_*.png "
                         "(the shipped report: --out docs)")
@@ -87,6 +93,7 @@ class StepBar:
 def cmd_validate(args: argparse.Namespace) -> dict:
     import logging
 
+    from grainheat.services.dem.params import ParameterError
     from grainheat.services.inference.cli import choose_model
 
     from .packing import (
@@ -129,9 +136,16 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     try:
         from grainheat.db.store import default_db_path
 
-        result = run_validation(packing, Path(model),
-                                ValidationSettings(resolution_check=args.out is not None),
-                                progress=bar.heat, db=args.db or default_db_path())
+        for flag, value in (("--tolerance", args.tolerance),
+                            ("--heat-tolerance", args.heat_tolerance)):
+            if value is not None and not 0 < value <= 10.0:
+                raise ParameterError(f"{flag}: a local error per step in (0, 10] K "
+                                     f"(got {value})")
+        settings = ValidationSettings(resolution_check=args.out is not None,
+                                      fvm_tolerance=args.tolerance,
+                                      heat_tolerance=args.heat_tolerance)
+        result = run_validation(packing, Path(model), settings, progress=bar.heat,
+                                db=args.db or default_db_path())
     finally:
         bar.close()
     arrays = result.pop("arrays")

@@ -147,6 +147,11 @@ def figure_fvm_maps(path: Path, packing, runs, grid) -> Path:
     return path
 
 
+def _worst_probe(err: dict) -> float:
+    """The largest error at A or B over the runs, %."""
+    return max(max(e["A"], e["B"]) for e in err.values())
+
+
 def figure_time(path: Path, dem_times, dem_series, runs, errors) -> Path:
     """Figs. 16–17: mean temperature and the probes A and B against time, and the
     differences FVM − DEM in % of 100 K."""
@@ -264,7 +269,8 @@ def _database_text(res: dict | None) -> str:
             f"{x['service_vs_fit_percent']:+.1f} % (Kxx) and {y['service_vs_fit_percent']:+.1f} % "
             f"(Kyy) from it, the sub-regions' own K {x['direct_vs_fit_percent']:+.1f} % and "
             f"{y['direct_vs_fit_percent']:+.1f} %. So at the same (η, f) the database's RVEs "
-            "(500 disks compressed at 5 mm/s with unequal wall speeds, K̃ over the hull of "
+            "(500 disks, walls at 0.05 m/s while loose and at 5 mm/s from there on, with "
+            "unequal wall speeds, K̃ over the hull of "
             "their considered contacts) conduct differently from this packing's squares: "
             "(η, f) does not fix K̃ completely (the number and size of the contacts are left "
             "out), and that, not the network's fit, is the with-ML run's extra error.")
@@ -439,11 +445,13 @@ Why, with the evidence:
   sub-regions the service's K differs from the sub-regions' own Eq. 17 K by
   {kdiff['kxx']:+.2f} % (Kxx) and {kdiff['kyy']:+.2f} % (Kyy), the largest single difference
   {kdiff['largest']:+.1f} %. {_database_text(res)}
-- **At A and B** both runs stay within 1 % on this packing: the lateral non-uniformity (Kyy
-  21–28 W/(m·K) from the middle to the walls) is what makes B heat faster than A, and both
+- **At A and B** both runs stay within {_worst_probe(err):.1f} % on this packing: the lateral
+  non-uniformity (Kyy 21–28 W/(m·K) from the middle to the walls) is what makes B heat faster
+  than A, and both
   runs follow it. On four other full-size packings (seeds 2 and 3, and the method's slower
   wall speed; BENCHMARKS.md, "Validation scene") the same scene gives 0.1–1.0 % at A and
-  0.1–0.5 % at B without ML, and 0.4–1.8 % and 0.4–1.3 % with ML: the packing-to-packing
+  0.1–0.5 % at B without ML, and 0.4–1.8 % and 0.4–1.3 % with ML (the surrogate of the
+  database made with the method's slow walls throughout): the packing-to-packing
   spread of the comparison is as large as the errors themselves, and the with-ML run carries
   the (η, f) closure's extra error on top.
 

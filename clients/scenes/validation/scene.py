@@ -26,6 +26,7 @@ from .heat import (
     explicit_check,
     heated_graph,
     solve_heat,
+    solve_heat_adaptive,
 )
 from .packing import Packing
 from .sampling import CellSampler, cell_of_disks, nearest_index
@@ -42,7 +43,9 @@ class ValidationSettings:
 
     nx: int | None = None  # None: 80 × 16 on the paper's box, cells of the same size on others
     ny: int | None = None
-    fvm_dt: float = 1.0  # s, implicit Euler
+    fvm_dt: float = 1.0  # s, implicit Euler (with fvm_tolerance: the first step)
+    fvm_tolerance: float | None = None  # K: error-controlled FVM steps instead of fvm_dt
+    heat_tolerance: float | None = None  # K: error-controlled DEM heat instead of heat_steps
     t_end: float = 5000.0  # s
     heat_steps: tuple = DEFAULT_STEPS  # ((until s, dt s), ...), BDF2 on the frozen network
     heat_scheme: str = "bdf2"
@@ -100,7 +103,8 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
                                              porosity=maps.porosity.tolist(),
                                              fabric=maps.scalar_fabric.tolist()),
         "conductivity": conductivity,
-        "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme="euler"),
+        "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme="euler",
+                         tolerance=settings.fvm_tolerance),
         "output": {"times": list(OUTPUT_TIMES)},
         "probes": [ProbeSpec(name=k, x=v[0], y=v[1])
                    for k, v in (cell_probes or probes).items()],
@@ -148,11 +152,17 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                          "centre: the cells are smaller than the disks; use a coarser grid")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
-    if abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
+    staged = settings.heat_tolerance is None
+    if staged and abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
         raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
                          f"{settings.t_end} s")
-    heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
-                      settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES), progress)
+    if settings.heat_tolerance is None:
+        heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
+                          settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES),
+                          progress)
+    else:
+        heat = solve_heat_adaptive(graph, area, cell_of_disk, windows, settings.heat_tolerance,
+                                   settings.t_end, (settings.explicit_window, *OUTPUT_TIMES))
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
     t0 = time.perf_counter()
@@ -192,7 +202,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
 
     # 5. the comparison
     step_of = heat.times / settings.fvm_dt
-    common = np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM times that are FVM steps
+    adaptive = settings.fvm_tolerance is not None  # then the FVM is interpolated in time
+    common = np.ones(heat.times.size, bool) if adaptive else \
+        np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM times that are FVM steps
     dem_times = heat.times[common]
     alpha = np.mean(k * maps.conductivity[..., 1]) / (
         material.density * material.heat_capacity * (1 - maps.porosity.mean()))
@@ -211,9 +223,13 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         arrays["probes"] = {p: np.mean([arrays["probes"][f"{p}#{k}"] for k in
                                         range(len(windows[c]))], axis=0)
                             for c, p in enumerate(probes)}
-        at = np.rint(dem_times / settings.fvm_dt).astype(int)
-        fvm_series = {"mean": arrays["mean"][at],
-                      **{p: arrays["probes"][p][at] for p in probes}}
+        def at(series, times, arrays=arrays):
+            if adaptive:  # the FVM's own step times differ from the DEM's
+                return np.interp(times, arrays["times"], series)
+            return series[np.rint(np.asarray(times) / settings.fvm_dt).astype(int)]
+
+        fvm_series = {"mean": at(arrays["mean"], dem_times),
+                      **{p: at(arrays["probes"][p], dem_times) for p in probes}}
         diffs = {key: 100.0 * np.abs(fvm_series[key] - dem_series[key]) / TEMPERATURE_SCALE
                  for key in ("A", "B", "mean")}
         errors[name] = {key: float(d.max()) for key, d in diffs.items()}
@@ -224,12 +240,12 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         profile_rms[name] = {
             p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
                 for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()}
-        at_out = {f"{t:g}": int(round(t / settings.fvm_dt)) for t in OUTPUT_TIMES}
-        probes_k = {p: {t: float(arrays["probes"][p][s]) for t, s in at_out.items()}
-                    for p in probes}
+        probes_k = {p: {f"{t:g}": float(at(arrays["probes"][p], [t])[0])
+                        for t in OUTPUT_TIMES} for p in probes}
         result_runs[name] = {"mean_temperature_k": run["mean_temperature_k"],
                              "probes_k": probes_k,
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
+                             "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
         run["arrays"]["fields"] = fields
         run["arrays"]["sampled"] = fvm_series
@@ -260,8 +276,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         "probes_k": {p: {f"{t:g}": float(heat.cells[s, c]) for t, s in dem_at.items()}
                      for c, p in enumerate(probes)},
         "wall_time_s": heat.wall_time,
-        "steps": [{"until_s": u, "dt_s": d} for u, d in settings.heat_steps],
-        "scheme": settings.heat_scheme, "energy_balance_residual": heat.energy_residual,
+        "steps": [{"until_s": u, "dt_s": d} for u, d in heat.steps],
+        "stepping": heat.counts or {"steps": len(heat.times) - 1},
+        "scheme": heat.scheme, "energy_balance_residual": heat.energy_residual,
         "heat_in_j_per_m": heat.heat_in_j,
         "disks_without_contact": int(np.count_nonzero(~heat.active)),
         "explicit_check": explicit, "coupled_dem": coupled,
