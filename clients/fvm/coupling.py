@@ -54,13 +54,22 @@ class Microstructure:
         """f = Fxx − Fyy, [n]."""
         return self.fabric[:, 0] - self.fabric[:, 1]
 
-    def changed_cells(self, other: Microstructure | None) -> np.ndarray:
-        """Cells whose inputs differ from ``other`` (all cells if there is none)."""
+    def changed_cells(self, other: Microstructure | None, tolerance: float = 0.0) -> np.ndarray:
+        """Cells whose η or a fabric component differs from ``other`` by more than
+        ``tolerance`` (0: any change), or whose k differs (all cells if there is none)."""
         if other is None:
             return np.arange(self.porosity.size)
-        diff = ((self.porosity != other.porosity) | np.any(self.fabric != other.fabric, axis=1)
+        diff = ((np.abs(self.porosity - other.porosity) > tolerance)
+                | np.any(np.abs(self.fabric - other.fabric) > tolerance, axis=1)
                 | (self.conductivity != other.conductivity))
         return np.nonzero(diff)[0]
+
+    def with_cells(self, cells: np.ndarray, other: Microstructure) -> Microstructure:
+        """This microstructure with ``cells`` taken from ``other``."""
+        porosity, fabric, k = self.porosity.copy(), self.fabric.copy(), self.conductivity.copy()
+        porosity[cells], fabric[cells], k[cells] = (other.porosity[cells], other.fabric[cells],
+                                                    other.conductivity[cells])
+        return Microstructure(porosity, fabric, k)
 
 
 class ConductivityProvider(Protocol):
@@ -147,6 +156,9 @@ class CouplingReport:
     cells_sent: int = 0
     time_query: float = 0.0
     sent_per_update: list = field(default_factory=list)
+    # per online update after the start: {"cells_sent", "query_s", "assembly_s",
+    # "factorization_s", "refactorized"}
+    per_update: list = field(default_factory=list)
 
 
 def rho_cp_of(micro: Microstructure, density: float, heat_capacity: float) -> np.ndarray:
@@ -182,16 +194,29 @@ class OnlineCoupling:
                                      time_query=elapsed, sent_per_update=[int(cells.size)])
         return loop
 
-    def update(self, micro: Microstructure) -> int:
-        """Apply a microstructure; returns the number of cells sent to the provider."""
-        cells = micro.changed_cells(self.current)
+    def update(self, micro: Microstructure, tolerance: float = 0.0,
+               resend_all: bool = False, factorize: bool = True) -> int:
+        """Apply a microstructure; returns the number of cells sent to the provider.
+
+        Only the cells whose inputs moved by more than ``tolerance`` from what was last sent
+        for them are sent (``resend_all``: every cell, the recompute-everything reference);
+        the others keep their last K and ρc_p, so drift below the tolerance accumulates until
+        it is sent. K and ρc_p change only for the sent cells; the solver re-assembles and
+        re-factorizes only when something changed, at once (``factorize``; an
+        error-controlled run factorizes per step size instead), so the cost is in this update.
+        """
+        cells = (np.arange(micro.porosity.size) if resend_all
+                 else micro.changed_cells(self.current, tolerance))
         self.report.updates += 1
         self.report.sent_per_update.append(int(cells.size))
+        entry = {"cells_sent": int(cells.size), "query_s": 0.0, "assembly_s": 0.0,
+                 "factorization_s": 0.0, "refactorized": False}
         if cells.size:
             t0 = time.perf_counter()
             k = self.provider.conductivity(cells, micro.porosity[cells], micro.fabric[cells],
                                            micro.conductivity[cells])
-            self.report.time_query += time.perf_counter() - t0
+            entry["query_s"] = time.perf_counter() - t0
+            self.report.time_query += entry["query_s"]
             self.report.queries += 1
             self.report.cells_sent += int(cells.size)
             k = np.asarray(k, dtype=float)
@@ -199,7 +224,17 @@ class OnlineCoupling:
                 raise ValueError(f"the provider returned {k.shape} (finite: "
                                  f"{bool(np.all(np.isfinite(k)))}), expected ({cells.size}, 3)")
             self.field[cells] = k
-            self.solver.set_conductivity(self.field)
-            self.solver.set_capacity(rho_cp_of(micro, self.density, self.heat_capacity))
-        self.current = micro
+            sent = micro if self.current is None else self.current.with_cells(cells, micro)
+            stats = self.solver.stats
+            assembly, factorization = stats.time_assembly, stats.time_factorization
+            changed = self.solver.set_conductivity(self.field)
+            changed |= self.solver.set_capacity(rho_cp_of(sent, self.density,
+                                                          self.heat_capacity))
+            if changed and factorize:
+                self.solver.prepare()
+            entry.update(assembly_s=stats.time_assembly - assembly,
+                         factorization_s=stats.time_factorization - factorization,
+                         refactorized=bool(changed))
+            self.current = sent
+        self.report.per_update.append(entry)
         return int(cells.size)

@@ -159,7 +159,7 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
     kxx, kyy, kxy = (k[:, c].reshape(ny, nx) for c in range(3))
     dx, dy = grid.dx, grid.dy
     idx = np.arange(n).reshape(ny, nx)
-    blocks = []  # (difference operator [faces, n], diag weights) pairs: A += Dᵀ W D
+    faces = []  # (P cells, E cells, normal conductances G): A += G (e_P − e_E)(e_P − e_E)ᵀ
     cross = []  # (Dᵀ, weights, averaging [faces, n], gradient (G, g))
     source = np.zeros(n)
     # ---- interior x-faces: between (j, i) and (j, i + 1)
@@ -169,11 +169,11 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
             dx[1:], (ny, nx - 1)).ravel()
         area = np.repeat(dy, nx - 1)
         g_n = area / (hp / (2 * kxx[:, :-1].ravel()) + he / (2 * kxx[:, 1:].ravel()))
-        d = _difference(p, e, n)
-        blocks.append((d, g_n))
+        faces.append((p, e, g_n))
         kxy_f = (hp * kxy[:, :-1].ravel() + he * kxy[:, 1:].ravel()) / (hp + he)
         if np.any(kxy_f != 0):
-            cross.append((d, area * kxy_f, _average(p, e, n), _tangential_gradient(grid, bcs, 1)))
+            cross.append((_difference(p, e, n), area * kxy_f, _average(p, e, n),
+                          _tangential_gradient(grid, bcs, 1)))
     # ---- interior y-faces: between (j, i) and (j + 1, i)
     if ny > 1:
         p, e = idx[:-1, :].ravel(), idx[1:, :].ravel()
@@ -181,14 +181,12 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
         he = np.repeat(dy[1:], nx)
         area = np.broadcast_to(dx, (ny - 1, nx)).ravel()
         g_n = area / (hp / (2 * kyy[:-1, :].ravel()) + he / (2 * kyy[1:, :].ravel()))
-        d = _difference(p, e, n)
-        blocks.append((d, g_n))
+        faces.append((p, e, g_n))
         kxy_f = (hp * kxy[:-1, :].ravel() + he * kxy[1:, :].ravel()) / (hp + he)
         if np.any(kxy_f != 0):
-            cross.append((d, area * kxy_f, _average(p, e, n), _tangential_gradient(grid, bcs, 0)))
+            cross.append((_difference(p, e, n), area * kxy_f, _average(p, e, n),
+                          _tangential_gradient(grid, bcs, 0)))
     matrix = sp.csr_matrix((n, n))
-    for d, w in blocks:
-        matrix = matrix + d.T @ sp.diags(w) @ d
     for d, w, avg, (grad, g_bc) in cross:
         # heat leaving P through the face: −area·K_xy,f·(∂T/∂t)_f, with (∂T/∂t)_f = avg(G T + g)
         matrix = matrix - d.T @ sp.diags(w) @ avg @ grad
@@ -213,17 +211,28 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
         elif bc.kind == "flux":
             source[cells] += bc.value * area
             flux_in += float(bc.value * area.sum())
-    matrix = (matrix + sp.diags(diag)).tocsr()
-    matrix.eliminate_zeros()
-    off = matrix - sp.diags(matrix.diagonal())
-    scale = np.abs(matrix.diagonal()).max()
-    coo = off.tocoo()
-    positive = coo.data > 1e-12 * scale
-    wrong = np.unique(coo.row[positive])
-    row_positive = np.bincount(coo.row[positive], coo.data[positive], n)
-    worst = float(np.max(row_positive / matrix.diagonal())) if wrong.size else 0.0
     def cat(parts, dtype=float):
         return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
+    # the two-point fluxes and the boundary conductances in one COO build (duplicates add)
+    cells = np.arange(n)
+    normal = sp.csr_matrix(
+        (cat([v for p, e, g in faces for v in (g, g, -g, -g)] + [diag]),
+         (cat([r for p, e, g in faces for r in (p, e, p, e)] + [cells], np.int64),
+          cat([c for p, e, g in faces for c in (p, e, e, p)] + [cells], np.int64))),
+        shape=(n, n))
+    matrix = (normal + matrix).tocsr() if cross else normal
+    matrix.eliminate_zeros()
+    if cross:  # only the cross fluxes can put positive couplings off the diagonal
+        off = matrix - sp.diags(matrix.diagonal())
+        scale = np.abs(matrix.diagonal()).max()
+        coo = off.tocoo()
+        positive = coo.data > 1e-12 * scale
+        wrong = np.unique(coo.row[positive])
+        row_positive = np.bincount(coo.row[positive], coo.data[positive], n)
+        worst = float(np.max(row_positive / matrix.diagonal())) if wrong.size else 0.0
+    else:
+        wrong, worst = np.zeros(0, np.int64), 0.0
 
     return Operator(matrix=matrix, source=source, boundary_conductance=cat(b_cond),
                     boundary_cell=cat(b_cell, np.int64).astype(np.int64),

@@ -25,12 +25,19 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
     [[profiles]] name = "vertical_A", x = 1.2692   # a column (x =) or a row (y =)
     [[schedule]] time = 1000.0, porosity = ..., fabric = ... # optional microstructure changes,
                                                     # same forms as [microstructure]
+    [evolution]  every = 10.0, tolerance = 0.002   # or an evolving microstructure: keyframe
+    [[evolution.maps]] time = 0.0, kind = ..., porosity = ..., fabric = ...   # maps (same
+                                                    # forms), linear in time between them; an
+                                                    # online update every `every` s sends the
+                                                    # cells whose η or F moved by > tolerance
 
 Sides not given are insulated.
 """
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
@@ -126,6 +133,30 @@ class ScheduleEntry(MicrostructureSpec):
     time: float = Field(ge=0, description="s")
 
 
+class EvolutionSpec(_Strict):
+    """A microstructure given as keyframe maps at increasing times, linear in time between
+    them (held after the last), and the online updates that follow it."""
+
+    every: float = Field(gt=0, description="s between online updates")
+    tolerance: float = Field(0.0, ge=0, le=1,
+                             description="a cell is sent again when its η or a fabric "
+                                         "component moved by more than this since it was "
+                                         "last sent (0: any change)")
+    resend_all: bool = Field(False, description="send every cell at every update (the "
+                                                "recompute-everything reference)")
+    maps: list[ScheduleEntry] = Field(min_length=2)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        times = [m.time for m in self.maps]
+        if times[0] != 0:
+            raise ValueError(f"maps[0].time: the first map is the start, time = 0 (got "
+                             f"{times[0]:g} s)")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ValueError(f"maps: times must increase, got {times}")
+        return self
+
+
 class ConductivitySpec(_Strict):
     provider: Literal["field", "onnx", "http"] = "field"
     kxx: float | Table | None = None
@@ -211,7 +242,7 @@ class Scene(_Strict):
     domain: DomainSpec
     grid: GridSpec
     material: MaterialSpec = MaterialSpec()
-    microstructure: MicrostructureSpec
+    microstructure: MicrostructureSpec | None = None  # None with an evolution (its t = 0 map)
     conductivity: ConductivitySpec = ConductivitySpec()
     boundary: dict[Literal["left", "right", "bottom", "top"], BoundarySpec] = {}
     initial: dict[Literal["temperature"], float] = {"temperature": 0.0}
@@ -220,6 +251,22 @@ class Scene(_Strict):
     probes: list[ProbeSpec] = []
     profiles: list[ProfileSpec] = []
     schedule: list[ScheduleEntry] = []
+    evolution: EvolutionSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_microstructure(self):
+        if self.evolution is None and self.microstructure is None:
+            raise ValueError("microstructure: missing (or give an evolution)")
+        if self.evolution is not None and (self.microstructure is not None or self.schedule):
+            raise ValueError("evolution: it gives the microstructure over time; leave out "
+                             "[microstructure] and [[schedule]]")
+        t = self.time
+        if self.evolution is not None and t.tolerance is None:
+            steps = self.evolution.every / t.dt
+            if abs(steps - round(steps)) > 1e-9 * steps:
+                raise ValueError(f"evolution.every: {self.evolution.every:g} s must be a "
+                                 f"multiple of dt = {t.dt:g} s")
+        return self
 
     @model_validator(mode="after")
     def _answerable(self):
@@ -370,6 +417,56 @@ def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
     return FieldProvider(field)
 
 
+@dataclass(frozen=True)
+class _Event:
+    """An online update: its time (s) and the microstructure then."""
+
+    time: float
+    micro: Callable[[], Microstructure]
+
+
+def _events(scene: Scene, grid: Grid, base: Path) -> list[_Event]:
+    """The online updates in time order: the schedule's entries, or for an evolution its
+    t = 0 map first, then one every ``evolution.every`` s before the end, each the maps
+    interpolated linearly in time (held after the last)."""
+    k = scene.material.conductivity
+    if scene.evolution is None:
+        return [_Event(e.time, lambda e=e: microstructure_of(e, grid, k, base))
+                for e in sorted(scene.schedule, key=lambda e: e.time)]
+    evo = scene.evolution
+    keys = [m.time for m in evo.maps]
+    frames = [microstructure_of(m, grid, k, base) for m in evo.maps]
+
+    def at(t: float) -> Microstructure:
+        i = int(np.searchsorted(keys, t, side="right")) - 1
+        if i >= len(keys) - 1:
+            return frames[-1]
+        w = (t - keys[i]) / (keys[i + 1] - keys[i])
+        a, b = frames[i], frames[i + 1]
+        return Microstructure((1 - w) * a.porosity + w * b.porosity,
+                              (1 - w) * a.fabric + w * b.fabric,
+                              (1 - w) * a.conductivity + w * b.conductivity)
+
+    count = int(np.floor(scene.time.end / evo.every + 1e-9))
+    times = [i * evo.every for i in range(count + 1) if i * evo.every < scene.time.end]
+    return [_Event(t, lambda t=t: at(t)) for t in times]
+
+
+def _update_costs(entries: list[dict]) -> dict:
+    """Per-update costs (after the start), s: mean and largest of query + assembly +
+    factorization, and how many updates sent cells and re-factorized."""
+    if not entries:
+        return {"count": 0}
+    overhead = [e["query_s"] + e["assembly_s"] + e["factorization_s"] for e in entries]
+    mean = {key: float(np.mean([e[key] for e in entries]))
+            for key in ("cells_sent", "query_s", "assembly_s", "factorization_s")}
+    return {"count": len(entries), **{f"{k}_mean": v for k, v in mean.items()},
+            "overhead_s_mean": float(np.mean(overhead)),
+            "overhead_s_max": float(np.max(overhead)),
+            "with_cells_sent": sum(e["cells_sent"] > 0 for e in entries),
+            "refactorized": sum(bool(e["refactorized"]) for e in entries)}
+
+
 def _march_fixed(scene: Scene, solver, cells, schedule, update, progress):
     """Fixed dt: march between online updates, in chunks for the progress bar. Returns
     (times [m + 1], probes [m + 1, p], mean [m + 1], snapshots {output time: T})."""
@@ -443,7 +540,9 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     g = scene.grid
     grid = Grid.graded(scene.domain.lx, scene.domain.ly, g.nx, g.ny, g.grading_x, g.grading_y)
     mat = scene.material
-    micro = microstructure_of(scene.microstructure, grid, mat.conductivity, base)
+    events = _events(scene, grid, base)
+    micro = (events.pop(0).micro() if scene.evolution is not None
+             else microstructure_of(scene.microstructure, grid, mat.conductivity, base))
     provider = provider_of(scene.conductivity, grid, base)
     bcs = {side: BoundaryCondition(**scene.boundary[side].model_dump())
            if side in scene.boundary else BoundaryCondition() for side in SIDES}
@@ -453,22 +552,24 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                                 bcs=bcs, temperature=scene.initial["temperature"],
                                 dt=scene.time.dt, scheme=scene.time.scheme)
     solver = loop.solver
-    schedule = sorted(scene.schedule, key=lambda e: e.time)
     probes = {p.name: grid.nearest_cell(p.x, p.y) for p in scene.probes}
     cells = np.array(list(probes.values()), dtype=np.int64)
     diagonal = not np.any(solver.conductivity[:, 2])
+    evolution = scene.evolution
 
-    def update(entry) -> None:
+    def update(event: _Event) -> None:
         nonlocal diagonal
-        loop.update(microstructure_of(entry, grid, mat.conductivity, base))
+        loop.update(event.micro(), tolerance=evolution.tolerance if evolution else 0.0,
+                    resend_all=bool(evolution and evolution.resend_all),
+                    factorize=not adaptive)
         diagonal = diagonal and not np.any(solver.conductivity[:, 2])
 
     if adaptive:
         times, probe_table, mean_series, snapshots, counts = _march_adaptive(
-            scene, solver, cells, schedule, update, progress)
+            scene, solver, cells, events, update, progress)
     else:
         times, probe_table, mean_series, snapshots = _march_fixed(
-            scene, solver, cells, schedule, update, progress)
+            scene, solver, cells, events, update, progress)
         counts = {"steps": n_steps}
     probe_series = {name: probe_table[:, c] for c, name in enumerate(probes)}
     bounded = maximum_principle(scene, diagonal, [probe_table, mean_series,
@@ -498,7 +599,8 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                      "updates": loop.report.updates, "queries": loop.report.queries,
                      "cells_sent": loop.report.cells_sent,
                      "cells_sent_per_update": loop.report.sent_per_update,
-                     "time_query_s": loop.report.time_query},
+                     "time_query_s": loop.report.time_query,
+                     "online_updates": _update_costs(loop.report.per_update)},
         "solver": {"assemblies": solver.stats.assemblies,
                    "factorizations": solver.stats.factorizations,
                    "time_assembly_s": solver.stats.time_assembly,

@@ -105,6 +105,15 @@ class TransientSolver:
         self._check_ringing()
         return True
 
+    def prepare(self) -> None:
+        """Factorize now what the next fixed steps will use (the banded factors of implicit
+        Euler, else the SuperLU factors of the scheme), so an online update's cost is
+        counted where it happens. Error-controlled runs factorize per step size instead."""
+        if self._banded_factor() is None:
+            self._solver(1.0)
+            if self.scheme == "bdf2":
+                self._solver(1.5)
+
     def crank_nicolson_limit(self) -> float:
         """The largest dt (s) at which Crank–Nicolson damps every mode without a change of
         sign: its amplification (1 − λdt/2)/(1 + λdt/2) turns negative for λdt > 2, so

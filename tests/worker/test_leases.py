@@ -13,8 +13,10 @@ from grainheat.db.store import Store
 from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
 
 CLI = [sys.executable, "-m", "grainheat.clients.cli"]
-CAMPAIGN = ('name = "lease"\nparticles = 40\nseed = 3\nporosities = [0.12, 0.13, 0.14]\n'
+CAMPAIGN = ('name = "lease"\nparticles = 40\nseed = 5\nporosities = [0.12, 0.13, 0.14]\n'
             'ratios = [1.0, 0.0]\n[protocol]\nwall_speed = 0.02\n')  # 6 RVEs of ~0.5 s
+# (a seed whose 6 RVEs all stop: 40 disks are near the fewest the stop test handles, and
+# with some seeds an RVE passes its target; the lease tests need every job to succeed)
 
 
 @pytest.fixture(scope="module")
