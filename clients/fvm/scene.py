@@ -38,6 +38,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Literal
 
@@ -431,7 +432,7 @@ def _events(scene: Scene, grid: Grid, base: Path) -> list[_Event]:
     interpolated linearly in time (held after the last)."""
     k = scene.material.conductivity
     if scene.evolution is None:
-        return [_Event(e.time, lambda e=e: microstructure_of(e, grid, k, base))
+        return [_Event(e.time, partial(microstructure_of, e, grid, k, base))
                 for e in sorted(scene.schedule, key=lambda e: e.time)]
     evo = scene.evolution
     keys = [m.time for m in evo.maps]
@@ -449,7 +450,7 @@ def _events(scene: Scene, grid: Grid, base: Path) -> list[_Event]:
 
     count = int(np.floor(scene.time.end / evo.every + 1e-9))
     times = [i * evo.every for i in range(count + 1) if i * evo.every < scene.time.end]
-    return [_Event(t, lambda t=t: at(t)) for t in times]
+    return [_Event(t, partial(at, t)) for t in times]
 
 
 def _update_costs(entries: list[dict]) -> dict:
@@ -541,8 +542,10 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     grid = Grid.graded(scene.domain.lx, scene.domain.ly, g.nx, g.ny, g.grading_x, g.grading_y)
     mat = scene.material
     events = _events(scene, grid, base)
-    micro = (events.pop(0).micro() if scene.evolution is not None
-             else microstructure_of(scene.microstructure, grid, mat.conductivity, base))
+    if scene.microstructure is None:  # an evolution: its t = 0 map
+        micro = events.pop(0).micro()
+    else:
+        micro = microstructure_of(scene.microstructure, grid, mat.conductivity, base)
     provider = provider_of(scene.conductivity, grid, base)
     bcs = {side: BoundaryCondition(**scene.boundary[side].model_dump())
            if side in scene.boundary else BoundaryCondition() for side in SIDES}
