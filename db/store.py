@@ -25,6 +25,8 @@ from pathlib import Path
 
 import h5py
 
+from grainheat.services.cli_common import LEASE_S  # the default lease of a job, s
+
 from .h5 import write_rve
 from .schema import migrate
 
@@ -33,7 +35,6 @@ RESULT_COLUMNS = ("porosity", "porosity_at_stop", "fxx", "fyy", "fxy", "f", "kxx
                   "steps_compression", "steps_relaxation", "converged", "kinetic_ratio",
                   "unbalanced_ratio", "time_step", "wall_time", "code_version")
 
-LEASE_S = 30.0  # default lease of a running job, s; the owner renews it every LEASE_S / 4
 
 
 class StoreError(ValueError):

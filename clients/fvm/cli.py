@@ -6,9 +6,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
-    from grainheat.services.cli_common import add_json_flag
-
-    from .scene import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS
+    from grainheat.services.cli_common import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS, add_json_flag
 
     fvm = sub.add_parser("fvm", help="macroscale finite volumes").add_subparsers(
         dest="fvm_command", required=True, metavar="FVM_COMMAND")

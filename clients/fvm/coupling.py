@@ -130,7 +130,7 @@ class HttpProvider:
     def __init__(self, url: str, token: str | None = None, outside: str = "clamp"):
         from grainheat.clients.api.client import ConductivityClient
 
-        self.client = ConductivityClient(url, token=token)
+        self.client = ConductivityClient(url, token=token, binary_from=1)  # binary: no parsing
         self.outside = outside
         self.cells_outside = 0
         self.model_sha256 = None

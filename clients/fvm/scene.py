@@ -45,6 +45,8 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from grainheat.services.cli_common import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS  # fvm run's limits
+
 from .coupling import FieldProvider, Microstructure, OnlineCoupling
 from .grid import Grid
 from .operators import SIDES, BoundaryCondition
@@ -68,9 +70,7 @@ CONDUCTIVITY = 1e4          # W/(m·K), above diamond's 2 200
 TEMPERATURE_K = 1e5         # |T| of boundaries and the initial field, K (relative scale)
 FLUX = 1e9                  # |q| of a flux side, W/m²
 
-MAX_CELLS = 1_000_000       # defaults of `fvm run --max-cells / --max-steps / --max-memory`
-MAX_STEPS = 1_000_000
-MAX_MEMORY_GIB = 8.0
+
 BYTES_PER_CELL = 3000       # measured peak of a run per cell at 256² and 512² (2.3-2.7 kB:
                             # operator, LU fill, fields), rounded up
 

@@ -13,8 +13,10 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
 COLUMNS, ROWS = 10, 2
@@ -34,6 +36,8 @@ def register(scene_sub: argparse._SubParsersAction) -> None:
 
 def target_map() -> tuple[np.ndarray, np.ndarray]:
     """Wanted (η, f) per sub-region, [rows, columns] (row 0 at the bottom)."""
+    import numpy as np
+
     x = (np.arange(COLUMNS) + 0.5) / COLUMNS
     wall = np.abs(2 * x - 1) ** 3  # 0 in the middle, 1 at the lateral walls
     eta = 0.15 - 0.04 * wall
@@ -43,6 +47,8 @@ def target_map() -> tuple[np.ndarray, np.ndarray]:
 
 def pick_rves(data: dict, eta: np.ndarray, f: np.ndarray) -> dict:
     """For each sub-region the dataset row (RVE or twin) nearest to the wanted (η, f)."""
+    import numpy as np
+
     scale = np.array([0.08, 0.18])  # the data's spans in η and f
     points = np.column_stack([data["porosity"], data["f"]]) / scale
     wanted = np.column_stack([eta.ravel(), f.ravel()]) / scale

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ..cli_common import MAX_PARTICLES
+from ..cli_common import MAX_PARTICLES, MAX_SPECS
 from ..dem.params import Material, SizeDistribution
 from ..rve.protocol import ProtocolSettings, RveSpec
 
@@ -32,7 +32,6 @@ class CampaignError(ValueError):
     """A campaign file is malformed; the message names the field."""
 
 
-MAX_SPECS = 10_000       # default cap on a campaign's RVEs (`campaign plan --max-specs`)
 MAX_SEED = 2**62         # seeds stay well inside SQLite's signed 64-bit integers
 
 

@@ -10,10 +10,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.db.store import LEASE_S
-    from grainheat.services.cli_common import add_json_flag
-
-    from .campaign import MAX_PARTICLES, MAX_SPECS
+    from grainheat.services.cli_common import LEASE_S, MAX_PARTICLES, MAX_SPECS, add_json_flag
 
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")
