@@ -9,33 +9,26 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-SECRET = ("token", "admin_token")
-SPECIAL = ("model_path", "db_path")  # --model and --db, which also choose the model
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the inference service (FastAPI + onnxruntime)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.set_defaults(func=cmd_serve)
-    try:  # the flags come from the settings model, which needs the serve extra
-        from .settings import ServiceSettings
-    except ImportError:
-        return  # cmd_serve then names the missing extra
     p.add_argument("--model", type=Path, default=None,
                    help="the .onnx file (default: the newest model in the database, else the "
                         "shipped db/data/surrogate.onnx)")
     p.add_argument("--db", type=Path, default=None,
                    help="the database: its newest model is served by default, and a reload by "
                         "sha256 looks models up in it (default: the shipped database)")
-    for name, field in ServiceSettings.model_fields.items():
-        if name in SECRET or name in SPECIAL:
-            continue
+    from .flags import TUNABLE  # plain data: no pydantic-settings at registration
+
+    for name, (kind, default, help_text) in TUNABLE.items():
         flag = "--" + name.replace("_", "-")
-        text = f"{field.description} (default {field.default}; env GRAINHEAT_{name.upper()})"
-        if field.annotation is bool:
+        text = f"{help_text} (default {default}; env GRAINHEAT_{name.upper()})"
+        if kind is bool:
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
-            p.add_argument(flag, type=field.annotation, default=None, help=text)
+            p.add_argument(flag, type=kind, default=None, help=text)
 
 
 def choose_model(model: Path | None, db: Path | None) -> Path:
@@ -78,9 +71,9 @@ def cmd_serve(args: argparse.Namespace) -> dict:
         raise ParameterError(f"grainheat serve needs the serve extra ({err.name} is missing): "
                              "pip install 'grainheat[serve]'") from None
 
-    given = {name: getattr(args, name) for name in ServiceSettings.model_fields
-             if name not in SECRET and name not in SPECIAL
-             and getattr(args, name, None) is not None}
+    from .flags import TUNABLE
+
+    given = {name: getattr(args, name) for name in TUNABLE if getattr(args, name) is not None}
     try:
         settings = ServiceSettings.from_env(model_path=choose_model(args.model, args.db),
                                             db_path=args.db, **given)

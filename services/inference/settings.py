@@ -9,34 +9,34 @@ from pathlib import Path
 from pydantic import AliasChoices, Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from .flags import TUNABLE as T
+
 
 class ServiceSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="GRAINHEAT_", frozen=True, extra="forbid")
 
     model_path: Path = Field(description="the .onnx file; its card must sit beside it")
-    host: str = Field("127.0.0.1", description="bind address")
-    port: int = Field(8000, ge=0, le=65535)
+    host: str = Field(T["host"][1], description=T["host"][2])
+    port: int = Field(T["port"][1], ge=0, le=65535, description=T["port"][2])
     db_path: Path | None = Field(None, description="the registry a reload by sha256 looks "
                                                    "models up in (default: the shipped database)")
     token: str | None = Field(None, description="API token (GRAINHEAT_API_TOKEN)",
                               validation_alias=AliasChoices("token", "GRAINHEAT_API_TOKEN"))
     admin_token: str | None = Field(None, description="token of the admin routes "
                                                       "(GRAINHEAT_ADMIN_TOKEN)")
-    max_items: int = Field(1_000_000, ge=1, description="largest batch, items")
-    max_body_bytes: int = Field(64 * 1024 * 1024, ge=1024, description="largest request body, "
-                                                                       "bytes")
-    body_timeout: float = Field(10.0, gt=0, description="a request body must arrive within "
-                                                        "this many seconds (else 408)")
-    header_timeout: float = Field(10.0, gt=0, description="a connection must send a request's "
-                                                          "headers within this many seconds")
-    keep_alive_timeout: int = Field(5, ge=1, description="idle keep-alive connections are "
-                                                         "closed after this many seconds")
-    limit_concurrency: int = Field(512, ge=1, description="connections and tasks at once; "
-                                                          "beyond, new requests get a 503")
-    graceful_timeout: int = Field(10, ge=0, description="on SIGTERM, in-flight requests get "
-                                                        "this many seconds to finish")
-    access_log: bool = Field(False, description="one JSON line per request (logger "
-                                                "grainheat.access)")
+    max_items: int = Field(T["max_items"][1], ge=1, description=T["max_items"][2])
+    max_body_bytes: int = Field(T["max_body_bytes"][1], ge=1024,
+                                description=T["max_body_bytes"][2])
+    body_timeout: float = Field(T["body_timeout"][1], gt=0, description=T["body_timeout"][2])
+    header_timeout: float = Field(T["header_timeout"][1], gt=0,
+                                  description=T["header_timeout"][2])
+    keep_alive_timeout: int = Field(T["keep_alive_timeout"][1], ge=1,
+                                    description=T["keep_alive_timeout"][2])
+    limit_concurrency: int = Field(T["limit_concurrency"][1], ge=1,
+                                   description=T["limit_concurrency"][2])
+    graceful_timeout: int = Field(T["graceful_timeout"][1], ge=0,
+                                  description=T["graceful_timeout"][2])
+    access_log: bool = Field(T["access_log"][1], description=T["access_log"][2])
 
     @model_validator(mode="after")
     def _token_off_loopback(self):

@@ -484,3 +484,21 @@ def test_access_log_is_off_by_default_and_one_json_line_with_the_flag():
         for line in lines:
             assert line["route"] == "/v1/conductivity" and line["status"] == 200
             assert line["items"] == 1 and line["ms"] > 0
+
+
+def test_every_tunable_setting_is_a_serve_flag_with_the_models_default():
+    """The flags come from plain data (fast --help); the settings model takes its defaults
+    and descriptions from the same table, and every other field is special (model, db) or
+    secret (tokens, environment only)."""
+    from grainheat.services.inference.flags import TUNABLE
+    from grainheat.services.inference.settings import ServiceSettings
+
+    fields = ServiceSettings.model_fields
+    assert set(fields) - set(TUNABLE) == {"model_path", "db_path", "token", "admin_token"}
+    for name, (kind, default, text) in TUNABLE.items():
+        assert fields[name].default == default and fields[name].description == text
+        assert fields[name].annotation is kind
+    out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "serve", "--help"],
+                         capture_output=True, text=True, timeout=60)
+    for name in TUNABLE:
+        assert "--" + name.replace("_", "-") in out.stdout
