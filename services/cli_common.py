@@ -58,3 +58,31 @@ def check_limit(value: float, limit: float, what: str, flag: str) -> None:
     if value > limit:
         raise ValueError(f"{what}: {value:g} is more than the limit {limit:g} "
                          f"(raise {flag} if you mean it)")
+
+
+class _NoBar:
+    """What :func:`progress_bar` gives when stderr is no terminal: a bar that draws nothing."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: float = 1) -> None:
+        return None
+
+    def close(self) -> None:
+        return None
+
+
+def progress_bar(**options):
+    """A tqdm bar on stderr when it is a terminal; otherwise nothing is drawn and tqdm is
+    not even imported (its import costs ~0.1-0.3 s of a short command's run)."""
+    import sys
+
+    if not sys.stderr.isatty():
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(**options)

@@ -1,4 +1,5 @@
-"""Banded LU without pivoting and a compiled time-marching loop (the FVM's fast path).
+"""Banded LU without pivoting and a compiled time-marching loop: the FVM's fast path when
+K_xy ≠ 0 makes the matrix non-symmetric (diagonal K takes :mod:`.cholesky`, without numba).
 
 Ordering the cells with the shorter grid direction fastest gives the 5-point (9-point with
 K_xy) matrix a bandwidth of min(nx, ny) (+1). A strictly diagonally dominant matrix — what
@@ -12,11 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
-
-def bandwidth_order(nx: int, ny: int) -> np.ndarray:
-    """Permutation ``perm`` (new → old cell index) with the shorter direction fastest."""
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    return idx.T.ravel() if ny < nx else idx.ravel()
+from .cholesky import bandwidth_order, strictly_diagonally_dominant  # noqa: F401
 
 
 def to_band(matrix: sp.spmatrix, width: int) -> np.ndarray:
@@ -29,39 +26,6 @@ def to_band(matrix: sp.spmatrix, width: int) -> np.ndarray:
         raise ValueError("the matrix is wider than the band")
     np.add.at(band, (coo.row, width + offset), coo.data)
     return band
-
-
-def cholesky_factors(matrix: sp.spmatrix, width: int):
-    """(lower, upper, 1/diag) of :func:`split_factors` from LAPACK's banded Cholesky.
-
-    For a symmetric positive definite M = Uᵀ U (U upper, D = diag U): L = Uᵀ D⁻¹ has a unit
-    diagonal and the upper factor is D U, so the same substitutions apply; no compiled
-    factorization is needed. Returns None if M is not positive definite.
-    """
-    from scipy.linalg import lapack
-
-    coo = sp.triu(matrix).tocoo()
-    n = matrix.shape[0]
-    ab = np.zeros((width + 1, n))
-    ab[width + coo.row - coo.col, coo.col] = coo.data
-    chol, info = lapack.dpbtrf(ab, lower=0)
-    if info != 0:
-        return None
-    d = chol[width]  # U[j, j]
-    lower = np.zeros((n, width))
-    upper = np.zeros((n, width))
-    for m in range(width):
-        # U[k, k + 1 + m] sits at chol[width - 1 - m, k + 1 + m]
-        u = chol[width - 1 - m, m + 1:]
-        lower[: n - 1 - m, m] = u / d[: n - 1 - m]
-        upper[m + 1:, m] = d[: n - 1 - m] * u
-    return lower, upper, 1.0 / (d * d)
-
-
-def strictly_diagonally_dominant(matrix: sp.spmatrix) -> bool:
-    a = abs(matrix.tocsr())
-    diag = a.diagonal()
-    return bool(np.all(diag > np.asarray(a.sum(axis=1)).ravel() - diag))
 
 
 @njit(cache=True)

@@ -31,9 +31,7 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 
 
 def cmd_run(args: argparse.Namespace) -> dict:
-    from tqdm import tqdm
-
-    from grainheat.services.cli_common import check_out_folder
+    from grainheat.services.cli_common import check_out_folder, progress_bar
 
     from .scene import load_scene, run_scene
 
@@ -41,9 +39,9 @@ def cmd_run(args: argparse.Namespace) -> dict:
     scene, base = load_scene(args.scene)
     scene.check_limits(args.max_cells, args.max_steps, args.max_memory)
     adaptive = scene.time.tolerance is not None  # the bar counts simulated seconds then
-    with tqdm(total=scene.time.end if adaptive else scene.time.steps(), desc="fvm",
-              unit="s" if adaptive else "step", unit_scale=True, leave=False,
-              mininterval=0.5) as bar:
+    with progress_bar(total=scene.time.end if adaptive else scene.time.steps(), desc="fvm",
+                      unit="s" if adaptive else "step", unit_scale=True, leave=False,
+                      mininterval=0.5) as bar:
         try:
             return run_scene(scene, base, args.out, progress=bar.update)
         except Exception as err:

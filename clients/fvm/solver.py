@@ -217,17 +217,24 @@ class TransientSolver:
                 if step + 1 in wanted:
                     snapshots[wanted[step + 1]] = self.temperature
             return {"probes": probes, "mean": mean, "snapshots": snapshots}
-        from .banded import march
-
-        perm, inverse, lower, upper, inv_diag = banded
+        perm, inverse, factors = banded
         temperature = self.temperature[perm].copy()
         probes = np.empty((n_steps, probe_cells.size))
         mean = np.empty(n_steps)
         snapshots = np.empty((snapshot_steps.size, self.grid.n))
-        march(n_steps, lower, upper, inv_diag, (self.capacity / self.dt)[perm],
-              (self.operator.source + self.volume_source)[perm], temperature,
-              inverse[probe_cells], self.grid.volumes[perm], probes, mean, snapshot_steps,
-              snapshots)
+        recording = (inverse[probe_cells], self.grid.volumes[perm], probes, mean,
+                     snapshot_steps, snapshots)
+        c_dt = (self.capacity / self.dt)[perm]
+        source = (self.operator.source + self.volume_source)[perm]
+        if isinstance(factors, np.ndarray):  # symmetric: LAPACK's Cholesky, no numba
+            from .cholesky import march as cholesky_march
+
+            cholesky_march(n_steps, factors, c_dt, source, temperature, *recording)
+        else:
+            from .banded import march
+
+            lower, upper, inv_diag = factors
+            march(n_steps, lower, upper, inv_diag, c_dt, source, temperature, *recording)
         self._previous = None
         self.temperature = temperature[inverse]
         self.time += n_steps * self.dt
@@ -294,18 +301,11 @@ class TransientSolver:
         if self.scheme != "euler" or self.linear_solver != "splu":
             return None
         if self._banded is None:
-            from .banded import (
-                band_lu,
-                bandwidth_order,
-                cholesky_factors,
-                split_factors,
-                strictly_diagonally_dominant,
-                to_band,
-            )
-
             grid = self.grid
             width = min(grid.nx, grid.ny) + (1 if np.any(self.conductivity[:, 2]) else 0)
             matrix = sp.diags(self.capacity / self.dt) + self.operator.matrix
+            from .cholesky import bandwidth_order, strictly_diagonally_dominant
+
             if width > 64 or not strictly_diagonally_dominant(matrix):
                 self._banded = False
                 return None
@@ -315,13 +315,17 @@ class TransientSolver:
             permuted = matrix.tocsr()[perm][:, perm]
             factors = None
             if abs(permuted - permuted.T).max() <= 1e-14 * abs(permuted).max():
-                factors = cholesky_factors(permuted, width)  # LAPACK, nothing to compile
+                from .cholesky import cholesky_band
+
+                factors = cholesky_band(permuted, width)  # LAPACK, nothing to compile
             if factors is None:
+                from .banded import band_lu, split_factors, to_band
+
                 band = to_band(permuted, width)
                 band_lu(band, width)
                 factors = split_factors(band, width)
-            self._banded = (perm, inverse, *factors)
-            _load_march(*factors)  # the compiled loop's one-off load counts as set-up
+                _load_march(*factors)  # the compiled loop's one-off load counts as set-up
+            self._banded = (perm, inverse, factors)
             self.stats.factorizations += 1
             self.stats.time_factorization += time.perf_counter() - t0
         return self._banded or None

@@ -90,3 +90,23 @@ def test_without_a_tolerance_off_grid_times_are_still_refused():
     with pytest.raises(ValueError, match="not a multiple of dt"):
         Scene.model_validate({**_scene({"dt": 1.0}).model_dump(),
                               "output": {"times": [0.5]}})
+
+
+def _imported(*args: str) -> str:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-X", "importtime", "-m", "grainheat.clients.cli",
+                          *args], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stderr
+
+
+def test_a_command_imports_only_what_it_uses():
+    """``grainheat --help`` imports neither numpy nor pydantic-settings; ``fvm run`` of a
+    diagonal-K scene no numba, web stack or HDF5 (issue 11: whole-process time)."""
+    names = {line.split("|")[-1].strip() for line in _imported("--help").splitlines()}
+    assert not {"numpy", "pydantic_settings", "scipy"} & names
+    run = _imported("fvm", "run", str(SCENES / "baseline_isotropic.toml"), "--json")
+    names = {line.split("|")[-1].strip() for line in run.splitlines()}
+    assert not {"numba", "fastapi", "onnxruntime", "h5py", "torch", "tqdm"} & names
