@@ -18,7 +18,7 @@ packing is loose no disk carries a load, so the walls may move faster: at ``appr
 target + :data:`APPROACH_MARGIN`), well above jamming (the compression stops at a box
 porosity of about target + 0.01); then every disk is brought to rest (``approach_quench``:
 without it, the disks the fast walls set moving keep the packing stirred and K̃ came out
-4–38 % low) and the walls go on at the method's speed. For η = 0.10, 0.13, 0.18 and 10 seeds
+1–38 % low) and the walls go on at the method's speed. For η = 0.10, 0.13, 0.18 and 10 seeds
 each, the means of (K̃xx + K̃yy)/2 and f agree within 2 standard errors and their spreads
 within the 95 % F bounds (BENCHMARKS.md, ``benchmarks/rve_fast_approach.py``).
 
