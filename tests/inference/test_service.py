@@ -196,10 +196,11 @@ def test_model_swap_under_load_never_mixes_or_fails(tmp_path, model):
             time.sleep(0.05)
         for t in threads:
             t.join()
+        serving = httpx.get(url + "/readyz").json()["model_sha256"]  # whichever came last
         second.write_bytes(b"garbage")  # the registered file corrupted: refused, old one stays
         r = httpx.post(url + "/v1/admin/reload", json={"sha256": other.sha256})
         assert r.status_code == 409
-        assert httpx.get(url + "/readyz").json()["model_sha256"] == model.sha256
+        assert httpx.get(url + "/readyz").json()["model_sha256"] == serving
     assert not errors and "mixed" not in seen
     assert set(seen) == {model.sha256, other.sha256} and swaps > 10
 
