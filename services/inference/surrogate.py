@@ -120,6 +120,9 @@ class Surrogate:
             f, angle = principal_frame(fabric)
         else:
             f = np.ascontiguousarray(fabric).ravel()
+        if f.size != n or k.size not in (1, n):  # the kernels index without bounds checks
+            raise ValueError(f"{n} porosities need as many fabrics and 1 or {n} "
+                             f"conductivities, got {f.size} and {k.size}")
         if n == 0:
             return np.zeros((0, 3)), np.zeros(0, dtype=bool)
         x = np.empty((n, 2), np.float32)

@@ -137,3 +137,10 @@ def test_within_is_the_open_interval_test():
     for bad in (np.nan, np.inf, -np.inf):
         assert not within(np.array([0.5, bad]), -np.inf, np.inf)
     assert within(np.zeros(0), 0.0, 1.0)
+
+
+def test_mismatched_columns_are_refused_before_the_kernels(surrogate):
+    with pytest.raises(ValueError, match="as many fabrics"):
+        surrogate.conductivity([0.13, 0.14], [0.0], 100.0)
+    with pytest.raises(ValueError, match="conductivities"):
+        surrogate.conductivity([0.13, 0.14], [0.0, 0.0], [100.0, 90.0, 80.0])
