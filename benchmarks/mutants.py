@@ -171,9 +171,8 @@ MUTANTS = [
            ("tests/fvm/test_solver.py",), "FVM BDF2 coefficient"),
     # ---- the online coupling
     Mutant("coupling", "clients/fvm/coupling.py",
-           "diff = ((self.porosity != other.porosity) | np.any(self.fabric != other.fabric, "
-           "axis=1)",
-           "diff = ((self.porosity != other.porosity)", ("tests/fvm/test_exact_answers.py",),
+           "                | np.any(np.abs(self.fabric - other.fabric) > tolerance, axis=1)\n",
+           "", ("tests/fvm/test_exact_answers.py", "tests/fvm/test_evolution.py"),
            "changed cells compare porosity (and k) only"),
     Mutant("coupling", "clients/fvm/coupling.py",
            "return density * heat_capacity * (1.0 - micro.porosity)",
