@@ -39,6 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     fvm_cli.register(sub, bench)
     bed_map.register(uniform_bed.register(sub))
     validation_cli.register(sub)
+    validation_cli.register_bench(bench)
     worker_cli.register(sub)
     db_cli.register(sub)
     training_cli.register(sub)

@@ -204,3 +204,36 @@ def _relative(path: Path) -> str:
         return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(path)
+
+
+def register_bench(bench: argparse._SubParsersAction) -> None:
+    from grainheat.services.cli_common import add_json_flag
+
+    b = bench.add_parser("pareto", help="run time against error on the validation scene "
+                                        "across FVM settings and K sources (the front)")
+    b.add_argument("--quick", action="store_true",
+                   help="three settings instead of fifteen (about a minute)")
+    add_json_flag(b)
+    b.set_defaults(func=cmd_bench_pareto, human=pareto_text)
+
+
+def cmd_bench_pareto(args: argparse.Namespace) -> dict:
+    from .pareto import run_pareto
+
+    return run_pareto(quick=args.quick)
+
+
+def pareto_text(result: dict) -> str:
+    lines = ["setting                          K       A %    B %  mean %   FVM s  front"]
+    front = {(p["setting"], p["k_source"]) for p in result["front"]}
+    for p in sorted(result["points"], key=lambda p: p["fvm_time_s"]):
+        lines.append(f"{p['setting']:<32} {p['k_source']:<6} {p['error_a']:5.2f}  "
+                     f"{p['error_b']:5.2f}  {p['error_mean']:5.2f}  {p['fvm_time_s']:6.3f}  "
+                     f"{'*' if (p['setting'], p['k_source']) in front else ''}")
+    for bound in ("1", "2"):
+        best = result[f"cheapest_within_{bound}_percent"]
+        lines.append(f"cheapest within {bound} % at A, B and the mean: "
+                     + (f"{best['setting']}, K {best['k_source']}" if best else "none"))
+    for r in result["refused"]:
+        lines.append(f"refused: {r['setting']}: {r['reason']}")
+    return "\n".join(lines)

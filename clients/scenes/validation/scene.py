@@ -45,6 +45,8 @@ class ValidationSettings:
     ny: int | None = None
     fvm_dt: float = 1.0  # s, implicit Euler (with fvm_tolerance: the first step)
     fvm_tolerance: float | None = None  # K: error-controlled FVM steps instead of fvm_dt
+    fvm_scheme: str = "euler"  # with a fixed dt: "euler" (the method), "bdf2", ...
+    checks: bool = True  # the explicit pipe-model check and the coupled-DEM timing
     heat_tolerance: float | None = None  # K: error-controlled DEM heat instead of heat_steps
     t_end: float = 5000.0  # s
     heat_steps: tuple = DEFAULT_STEPS  # ((until s, dt s), ...), BDF2 on the frozen network
@@ -103,7 +105,7 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
                                              porosity=maps.porosity.tolist(),
                                              fabric=maps.scalar_fabric.tolist()),
         "conductivity": conductivity,
-        "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme="euler",
+        "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme=settings.fvm_scheme,
                          tolerance=settings.fvm_tolerance),
         "output": {"times": list(OUTPUT_TIMES)},
         "probes": [ProbeSpec(name=k, x=v[0], y=v[1])
@@ -166,10 +168,12 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
     t0 = time.perf_counter()
-    explicit = explicit_check(packing, material, graph,
-                              heat.snapshots[float(settings.explicit_window)],
-                              settings.explicit_window)
-    coupled = coupled_step_time(packing, material, settings.coupled_steps)
+    explicit = coupled = None
+    if settings.checks:
+        explicit = explicit_check(packing, material, graph,
+                                  heat.snapshots[float(settings.explicit_window)],
+                                  settings.explicit_window)
+        coupled = coupled_step_time(packing, material, settings.coupled_steps)
     walls["checks"] = time.perf_counter() - t0
 
     # 4. the FVM without ML (direct K) and with ML (the service)
@@ -318,12 +322,13 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         **({"resolution_check": resolution} if resolution else {}),
         "model": {"sha256": card.get("sha256"), "path": str(model)},
         "speedup": {"fvm_steps_over_frozen_dem": heat.wall_time / max(fvm_time, 1e-12),
-                    "fvm_steps_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
-                    / max(fvm_time, 1e-12),
                     "fvm_run_over_frozen_dem": heat.wall_time
                     / runs["without_ml"]["wall_time_s"],
-                    "fvm_run_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
-                    / runs["without_ml"]["wall_time_s"]},
+                    **({} if coupled is None else {
+                        "fvm_steps_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
+                        / max(fvm_time, 1e-12),
+                        "fvm_run_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
+                        / runs["without_ml"]["wall_time_s"]})},
         "wall_time_s": walls,
     }
     summary["arrays"] = {"heat": heat, "dem_fields": dem_fields, "maps": maps,
