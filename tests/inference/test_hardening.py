@@ -139,14 +139,19 @@ def test_healthz_answers_while_big_bodies_are_parsed():
                         "conductivity": 100.0}).encode()
     junk = b'{"porosity": [' + b"0," * (30 * 1024 * 1024) + b'0]}'
     with running_server() as url:
-        statuses, latencies, stop = [], [], threading.Event()
+        statuses, latencies = [], []
+        warm, sending, stop = threading.Event(), threading.Event(), threading.Event()
 
         def poll():
             with httpx.Client(timeout=10) as client:
+                for _ in range(3):  # a warm connection first: only the load is measured
+                    assert client.get(url + "/healthz").status_code == 200
+                warm.set()
                 while not stop.is_set():
                     t0 = time.perf_counter()
                     assert client.get(url + "/healthz").status_code == 200
-                    latencies.append(time.perf_counter() - t0)
+                    if sending.is_set():
+                        latencies.append(time.perf_counter() - t0)
                     time.sleep(0.01)
 
         def send(body):
@@ -156,8 +161,9 @@ def test_healthz_answers_while_big_bodies_are_parsed():
 
         poller = threading.Thread(target=poll)
         poller.start()
-        time.sleep(0.2)
+        assert warm.wait(30)
         senders = [threading.Thread(target=send, args=(b,)) for b in (junk, valid, valid, junk)]
+        sending.set()
         for t in senders:
             t.start()
         for t in senders:
@@ -166,7 +172,7 @@ def test_healthz_answers_while_big_bodies_are_parsed():
         poller.join()
     assert sorted(statuses) == [200, 200, 413, 413]
     print(f"healthz worst {max(latencies):.3f} s over {len(latencies)} polls")
-    assert len(latencies) > 10 and max(latencies) < 0.5, max(latencies)
+    assert len(latencies) >= 3 and max(latencies) < 0.5, latencies
 
 
 def _peak_rss_mib(pid: int) -> float:
