@@ -94,6 +94,21 @@ the first disk layers (the sudden 100 K at the bottom makes the start singular),
 field is smooth. BDF2 restarts with one implicit Euler step at each stage."""
 
 
+def _averages(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.ndarray, cells):
+    """(active disks, f(T) -> (area-weighted mean over the active disks, the same over each
+    cell or group of cells)), K."""
+    active = active_disks(graph)
+    w = np.where(active, weight, 0.0)
+    w_total = w.sum()
+    masks = [np.nonzero(np.isin(cell_of_disk, np.atleast_1d(c)) & active)[0] for c in cells]
+
+    def averages(state: np.ndarray) -> tuple[float, list[float]]:
+        return (float(w @ state / w_total),
+                [float(w[m] @ state[m] / w[m].sum()) for m in masks])
+
+    return active, averages
+
+
 def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.ndarray,
                cells: Sequence[np.ndarray] | np.ndarray, steps=DEFAULT_STEPS, scheme: str = "bdf2",
                snapshot_times=(500.0, 1000.0, 2000.0, 5000.0),
@@ -107,10 +122,7 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
     """
     t0 = time.perf_counter()
     net = FrozenNetwork(graph)
-    active = active_disks(graph)
-    w = np.where(active, weight, 0.0)
-    w_total = w.sum()
-    masks = [np.nonzero(np.isin(cell_of_disk, np.atleast_1d(c)) & active)[0] for c in cells]
+    active, averages = _averages(graph, weight, cell_of_disk, cells)
     capacity = graph.heat_capacity
     total_steps = sum(int(round((until - before) / dt)) for (until, dt), before in
                       zip(steps, [0.0, *[u for u, _ in steps[:-1]]]))
@@ -118,8 +130,9 @@ def solve_heat(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.nda
     stored, heat_in, done = 0.0, 0.0, 0
 
     def record(temperature: np.ndarray) -> None:
-        mean.append(w @ temperature / w_total)
-        cell_rows.append([w[m] @ temperature[m] / w[m].sum() for m in masks])
+        m, c = averages(temperature)
+        mean.append(m)
+        cell_rows.append(c)
 
     temperature = np.zeros(graph.n)
     record(temperature)
@@ -181,16 +194,14 @@ def solve_heat_adaptive(graph: ConductanceGraph, weight: np.ndarray, cell_of_dis
     accepted steps, so its residual is a quadrature error, not round-off."""
     t0 = time.perf_counter()
     net = FrozenNetwork(graph)
-    active = active_disks(graph)
-    w = np.where(active, weight, 0.0)
-    w_total = w.sum()
-    masks = [np.nonzero(np.isin(cell_of_disk, np.atleast_1d(c)) & active)[0] for c in cells]
+    active, averages = _averages(graph, weight, cell_of_disk, cells)
     temperature = np.zeros(graph.n)
     times, mean, cell_rows, flows = [0.0], [], [], [net.wall_heat_flow(temperature)]
 
     def record(t: float, state: np.ndarray) -> None:
-        mean.append(w @ state / w_total)
-        cell_rows.append([w[m] @ state[m] / w[m].sum() for m in masks])
+        m, c = averages(state)
+        mean.append(m)
+        cell_rows.append(c)
         if t > 0:
             times.append(t)
             flows.append(net.wall_heat_flow(state))
