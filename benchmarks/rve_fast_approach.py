@@ -4,7 +4,9 @@ while the packing is loose), for 500-disk isotropic RVEs at η = 0.10, 0.13, 0.1
 seeds each: means of (K̃xx + K̃yy)/2 and of f with their standard errors, the spreads, and
 the wall times.
 
-    python benchmarks/rve_fast_approach.py --write        # ~6 min on 2 processes
+    python benchmarks/rve_fast_approach.py --write        # ~2-6 min on 2 processes
+    python benchmarks/rve_fast_approach.py --approach-speed 0.1 --no-quench   # the variant
+                                                          # whose K came out 1-38 % low
 
 Verdict per row: the means agree when |Δ| ≤ 2 standard errors of the difference (Welch),
 the spreads when their ratio lies within the two-sided 95 % F bounds for 9 and 9 degrees
@@ -25,12 +27,12 @@ TARGETS = (0.10, 0.13, 0.18)
 F_BOUNDS_9_9 = (1 / 4.026, 4.026)  # F(0.975; 9, 9): the spread ratio's 95 % range
 
 
-def one(job: tuple[float, int, float | None]) -> dict:
+def one(job: tuple[float, int, float | None, bool]) -> dict:
     from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
 
-    target, seed, speed = job
+    target, seed, speed, quench = job
     spec = RveSpec(particles=500, porosity=target, seed=seed,
-                   protocol=ProtocolSettings(approach_speed=speed))
+                   protocol=ProtocolSettings(approach_speed=speed, approach_quench=quench))
     t0 = time.perf_counter()
     s = run_rve(spec).summary()
     k = s["conductivity_dimensionless"]
@@ -68,6 +70,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--approach-speed", type=float, default=0.05, help="m/s")
+    parser.add_argument("--no-quench", action="store_true",
+                        help="leave the disks moving when the fast approach ends")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()
@@ -75,7 +79,7 @@ def main() -> None:
     from grainheat.services.rve.protocol import RveSpec, run_rve
 
     run_rve(RveSpec(particles=60, porosity=0.13))  # compile (or load) the kernels once
-    jobs = [(t, s, v) for t in TARGETS for s in range(1, args.seeds + 1)
+    jobs = [(t, s, v, not args.no_quench) for t in TARGETS for s in range(1, args.seeds + 1)
             for v in (None, args.approach_speed)]
     t0 = time.perf_counter()
     with make_executor(args.workers) as (pool, _):
