@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import asyncio
 import hmac
-import json
 import logging
 import signal
 import sqlite3
@@ -303,17 +302,18 @@ def _registered(settings: ServiceSettings, sha256: str) -> tuple[Path, str]:
     """(file, the card digest on record) of a model in the registry; 404 if not there."""
     from grainheat.db.store import default_db_path
 
+    from .registry import registered_models
+
     db = Path(settings.db_path or default_db_path())
     try:
-        with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as conn:
-            row = conn.execute("SELECT file, card FROM models WHERE sha256 = ?",
-                               (sha256,)).fetchone()
+        rows = registered_models(db)
     except sqlite3.Error as err:
         raise HTTPException(409, f"the model registry {db.name} cannot be read: {err}") \
             from None
+    row = next((r for r in rows if r["sha256"] == sha256), None)
     if row is None:
         raise HTTPException(404, f"no model with sha256 {sha256[:12]}… in the registry")
-    return db.parent / row[0], card_digest(json.loads(row[1]))
+    return row["file"], card_digest(row["card"])
 
 
 def _token_ok(authorization: str | None, token: str) -> bool:

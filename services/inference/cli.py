@@ -40,15 +40,15 @@ def choose_model(model: Path | None, db: Path | None) -> Path:
     if path.exists():
         import sqlite3
 
+        from .registry import registered_models
+
         try:  # read-only: serving never creates or changes a database
-            with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as conn:
-                rows = conn.execute("SELECT file FROM models ORDER BY created DESC").fetchall()
+            rows = registered_models(path)
         except sqlite3.Error:
             rows = []
-        for (file,) in rows:  # newest first; files are relative to the database's folder
-            candidate = path.parent / file
-            if candidate.exists():
-                return candidate
+        for row in rows:  # newest first
+            if row["file"].exists():
+                return row["file"]
     from .surrogate import default_model_path
 
     return default_model_path()
