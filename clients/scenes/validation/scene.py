@@ -117,19 +117,30 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
     })
 
 
-def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
-                   progress=None, db: Path | None = None) -> dict:
-    """Stages 2–5 of the validation scene on ``packing``; returns the JSON-able summary
-    plus ``"arrays"`` (numpy series and fields for the report; not JSON)."""
-    from grainheat.clients.api.client import ConductivityClient
+@dataclass
+class DemReference:
+    """The DEM side of the scene on one FVM grid (stages 2–3): the sub-regions' maps, the
+    grid and its probe windows, and the frozen-network heat solution sampled on it. One
+    reference serves every FVM run on that grid (:func:`compare`)."""
+
+    settings: ValidationSettings  # with nx, ny filled in
+    maps: SubregionMaps
+    grid: Any
+    probes: dict  # name -> (x, y) m
+    windows: list  # per probe, the cells averaged
+    heat: Any  # HeatSolution
+    sampler: CellSampler
+    graph: Any
+    walls: dict  # s, the stages' wall times
+
+
+def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
+                  progress=None) -> DemReference:
+    """Sub-region microstructure and the DEM heat solution on the scene's FVM grid."""
     from grainheat.clients.fvm.grid import Grid
-    from grainheat.clients.fvm.scene import ConductivitySpec, run_scene
-    from grainheat.services.inference.launch import start_service, stop_service
 
     settings = settings or ValidationSettings()
-    t_start = time.perf_counter()
     spec, material = packing.spec, packing.spec.material
-    k = material.conductivity
     w, h = spec.width, spec.height
     per = max(1, round(8 * w / 2.5384))  # cells per sub-region side, 8 on the paper's box
     nx, ny = settings.nx or COLUMNS * per, settings.ny or ROWS * per
@@ -167,24 +178,125 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                                    settings.t_end, (settings.explicit_window, *OUTPUT_TIMES))
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
+    return DemReference(settings=settings, maps=maps, grid=grid, probes=probes,
+                        windows=windows, heat=heat, sampler=sampler, graph=graph, walls=walls)
+
+
+def run_fvm(packing: Packing, reference: DemReference, conductivity,
+            settings: ValidationSettings | None = None) -> dict:
+    """One FVM run of the scene on the reference's grid with ``conductivity`` (a
+    :class:`ConductivitySpec`), ``settings``' time stepping (default: the reference's);
+    every cell of the probe windows is a probe (``compare`` averages them)."""
+    from grainheat.clients.fvm.scene import run_scene
+
+    settings = replace(settings or reference.settings, nx=reference.settings.nx,
+                       ny=reference.settings.ny)
+    grid = reference.grid
+    cell_probes = {f"{name}#{k}": (float(grid.xc[c % grid.nx]), float(grid.yc[c // grid.nx]))
+                   for name, window in zip(reference.probes, reference.windows)
+                   for k, c in enumerate(window)}
+    return run_scene(fvm_scene(packing, reference.maps, settings, reference.probes,
+                               conductivity, cell_probes), BASE_SCENE.parent, keep_arrays=True)
+
+
+def direct_conductivity(packing: Packing, maps: SubregionMaps):
+    """The sub-regions' own Eq. 17 K (W/(m·K)) as a field provider: no surrogate."""
+    from grainheat.clients.fvm.scene import ConductivitySpec
+
+    k = packing.spec.material.conductivity
+    return ConductivitySpec(provider="field", kxx=(k * maps.conductivity[..., 0]).tolist(),
+                            kyy=(k * maps.conductivity[..., 1]).tolist(),
+                            kxy=(k * maps.conductivity[..., 2]).tolist())
+
+
+def resolved_after(packing: Packing, reference: DemReference) -> float:
+    """s: the time by which heat has diffused across one FVM cell (module docstring)."""
+    material, maps = packing.spec.material, reference.maps
+    alpha = np.mean(material.conductivity * maps.conductivity[..., 1]) / (
+        material.density * material.heat_capacity * (1 - maps.porosity.mean()))
+    return float((packing.spec.height / reference.settings.ny) ** 2 / alpha)
+
+
+def compare(packing: Packing, reference: DemReference, run: dict,
+            settings: ValidationSettings | None = None) -> dict:
+    """The errors of one FVM ``run`` (from :func:`run_fvm` with ``settings``' stepping)
+    against the DEM reference (module docstring). Adds the probe-window means and the
+    sampled series and fields to ``run["arrays"]``. Returns ``errors`` and
+    ``errors_resolved`` (% of 100 K, A, B and the mean), ``profile_rms_k``, ``probes_k``
+    and the DEM's common ``times`` and ``series``."""
+    settings = settings or reference.settings
+    heat, probes, windows, grid = (reference.heat, reference.probes, reference.windows,
+                                   reference.grid)
+    adaptive = settings.fvm_tolerance is not None  # then the FVM is interpolated in time
+    step_of = heat.times / settings.fvm_dt
+    common = np.ones(heat.times.size, bool) if adaptive else \
+        np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM times that are FVM steps
+    dem_times = heat.times[common]
+    late = dem_times >= resolved_after(packing, reference)
+    dem_series = {"mean": heat.mean[common], **{name: heat.cells[common, c]
+                                                for c, name in enumerate(probes)}}
+    arrays = run["arrays"]
+    arrays["probes"] = {p: np.mean([arrays["probes"][f"{p}#{k}"] for k in
+                                    range(len(windows[c]))], axis=0)
+                        for c, p in enumerate(probes)}
+
+    def at(series, times):
+        if adaptive:  # the FVM's own step times differ from the DEM's
+            return np.interp(times, arrays["times"], series)
+        return series[np.rint(np.asarray(times) / settings.fvm_dt).astype(int)]
+
+    fvm_series = {"mean": at(arrays["mean"], dem_times),
+                  **{p: at(arrays["probes"][p], dem_times) for p in probes}}
+    diffs = {key: 100.0 * np.abs(fvm_series[key] - dem_series[key]) / TEMPERATURE_SCALE
+             for key in ("A", "B", "mean")}
+    errors: dict[str, Any] = {key: float(d.max()) for key, d in diffs.items()}
+    errors["at_time_s"] = {key: float(dem_times[np.argmax(d)]) for key, d in diffs.items()}
+    dem_fields = {t: reference.sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
+    fields = {t: arrays["snapshots"][t].reshape(grid.ny, grid.nx) for t in OUTPUT_TIMES}
+    profiles = profile_cells(grid, probes, packing.spec.height)
+    arrays["fields"] = fields
+    arrays["sampled"] = fvm_series
+    return {"errors": errors,
+            "errors_resolved": {key: float(d[late].max()) for key, d in diffs.items()},
+            "profile_rms_k": {
+                p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
+                    for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()},
+            "probes_k": {p: {f"{t:g}": float(at(arrays["probes"][p], [t])[0])
+                             for t in OUTPUT_TIMES} for p in probes},
+            "times": dem_times, "series": dem_series, "late": late,
+            "dem_fields": dem_fields, "profiles": profiles}
+
+
+def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
+                   progress=None, db: Path | None = None) -> dict:
+    """Stages 2–5 of the validation scene on ``packing``; returns the JSON-able summary
+    plus ``"arrays"`` (numpy series and fields for the report; not JSON)."""
+    from grainheat.clients.api.client import ConductivityClient
+    from grainheat.clients.fvm.scene import ConductivitySpec, run_scene
+    from grainheat.services.inference.launch import start_service, stop_service
+
+    t_start = time.perf_counter()
+    reference = dem_reference(packing, settings, progress)
+    settings = reference.settings
+    maps, grid, probes, windows, heat = (reference.maps, reference.grid, reference.probes,
+                                         reference.windows, reference.heat)
+    spec, material = packing.spec, packing.spec.material
+    k = material.conductivity
+    w, h = spec.width, spec.height
+    nx, ny = settings.nx, settings.ny
+    walls = dict(reference.walls)
     t0 = time.perf_counter()
     explicit = coupled = None
     if settings.checks:
-        explicit = explicit_check(packing, material, graph,
+        explicit = explicit_check(packing, material, reference.graph,
                                   heat.snapshots[float(settings.explicit_window)],
                                   settings.explicit_window)
         coupled = coupled_step_time(packing, material, settings.coupled_steps)
     walls["checks"] = time.perf_counter() - t0
 
     # 4. the FVM without ML (direct K) and with ML (the service)
-    direct = ConductivitySpec(provider="field", kxx=(k * maps.conductivity[..., 0]).tolist(),
-                              kyy=(k * maps.conductivity[..., 1]).tolist(),
-                              kxy=(k * maps.conductivity[..., 2]).tolist())
-    cell_probes = {f"{name}#{k}": (float(grid.xc[c % grid.nx]), float(grid.yc[c // grid.nx]))
-                   for name, window in zip(probes, windows) for k, c in enumerate(window)}
-    runs = {"without_ml": run_scene(fvm_scene(packing, maps, settings, probes, direct,
-                                              cell_probes), BASE_SCENE.parent,
-                                    keep_arrays=True)}
+    direct = direct_conductivity(packing, maps)
+    runs = {"without_ml": run_fvm(packing, reference, direct)}
     walls["fvm_without_ml"] = runs["without_ml"]["wall_time_s"]
     t0 = time.perf_counter()
     proc, url = start_service(model)
@@ -195,9 +307,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                                          settings.outside)
             card = client.model()
         ml = ConductivitySpec(provider="http", url=url, outside=settings.outside)
-        runs["with_ml"] = run_scene(fvm_scene(packing, maps, settings, probes, ml,
-                                              cell_probes), BASE_SCENE.parent,
-                                    keep_arrays=True)
+        runs["with_ml"] = run_fvm(packing, reference, ml)
         walls["fvm_with_ml"] = runs["with_ml"]["wall_time_s"]
     finally:
         stop_service(proc)
@@ -205,54 +315,23 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     inside = np.asarray(answer.inside).reshape(ROWS, COLUMNS)
 
     # 5. the comparison
-    step_of = heat.times / settings.fvm_dt
-    adaptive = settings.fvm_tolerance is not None  # then the FVM is interpolated in time
-    common = np.ones(heat.times.size, bool) if adaptive else \
-        np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM times that are FVM steps
-    dem_times = heat.times[common]
-    alpha = np.mean(k * maps.conductivity[..., 1]) / (
-        material.density * material.heat_capacity * (1 - maps.porosity.mean()))
-    resolved_after = float((h / ny) ** 2 / alpha)
-    late = dem_times >= resolved_after
-    dem_series = {"mean": heat.mean[common], **{name: heat.cells[common, c]
-                                                for c, name in enumerate(probes)}}
-    dem_fields = {t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
-    profiles = profile_cells(grid, probes, h)
     result_runs: dict[str, dict] = {}
     errors: dict[str, dict[str, Any]] = {}
     errors_late: dict[str, dict[str, float]] = {}
     profile_rms: dict[str, dict] = {}
     for name, run in runs.items():
-        arrays = run["arrays"]
-        arrays["probes"] = {p: np.mean([arrays["probes"][f"{p}#{k}"] for k in
-                                        range(len(windows[c]))], axis=0)
-                            for c, p in enumerate(probes)}
-        def at(series, times, arrays=arrays):
-            if adaptive:  # the FVM's own step times differ from the DEM's
-                return np.interp(times, arrays["times"], series)
-            return series[np.rint(np.asarray(times) / settings.fvm_dt).astype(int)]
-
-        fvm_series = {"mean": at(arrays["mean"], dem_times),
-                      **{p: at(arrays["probes"][p], dem_times) for p in probes}}
-        diffs = {key: 100.0 * np.abs(fvm_series[key] - dem_series[key]) / TEMPERATURE_SCALE
-                 for key in ("A", "B", "mean")}
-        errors[name] = {key: float(d.max()) for key, d in diffs.items()}
-        errors[name]["at_time_s"] = {key: float(dem_times[np.argmax(d)])
-                                     for key, d in diffs.items()}
-        errors_late[name] = {key: float(d[late].max()) for key, d in diffs.items()}
-        fields = {t: arrays["snapshots"][t].reshape(grid.ny, grid.nx) for t in OUTPUT_TIMES}
-        profile_rms[name] = {
-            p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
-                for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()}
-        probes_k = {p: {f"{t:g}": float(at(arrays["probes"][p], [t])[0])
-                        for t in OUTPUT_TIMES} for p in probes}
+        c = compare(packing, reference, run)
+        errors[name], errors_late[name], profile_rms[name] = (c["errors"],
+                                                              c["errors_resolved"],
+                                                              c["profile_rms_k"])
         result_runs[name] = {"mean_temperature_k": run["mean_temperature_k"],
-                             "probes_k": probes_k,
+                             "probes_k": c["probes_k"],
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
-        run["arrays"]["fields"] = fields
-        run["arrays"]["sampled"] = fvm_series
+    dem_times, dem_series, late = c["times"], c["series"], c["late"]
+    dem_fields, profiles = c["dem_fields"], c["profiles"]
+    after = resolved_after(packing, reference)
     dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
     resolution: dict[str, Any] | None = None
     if settings.resolution_check:
@@ -269,7 +348,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                       "signed_at_max": float(
                           (arrays["mean"][np.rint(dem_times / fine.fvm_dt).astype(int)]
                            - dem_series["mean"])[np.argmax(d)]),
-                      "after_s": resolved_after, "base_mean_all": errors["without_ml"]["mean"],
+                      "after_s": after, "base_mean_all": errors["without_ml"]["mean"],
                       "steady": steady_check(packing, maps, grid),
                       "wall_time_s": time.perf_counter() - t0}
         if db is not None and Path(db).is_file():
@@ -317,7 +396,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         "dem": dem_summary,
         "fvm": result_runs,
         "errors_percent": errors,
-        "errors_percent_resolved": {"after_s": resolved_after, **errors_late},
+        "errors_percent_resolved": {"after_s": after, **errors_late},
         "profile_rms_k": profile_rms,
         **({"resolution_check": resolution} if resolution else {}),
         "model": {"sha256": card.get("sha256"), "path": str(model)},
