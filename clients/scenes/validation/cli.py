@@ -3,6 +3,7 @@ through the real inference service (started on a free loopback port, stopped aft
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 
@@ -209,31 +210,46 @@ def _relative(path: Path) -> str:
 def register_bench(bench: argparse._SubParsersAction) -> None:
     from grainheat.services.cli_common import add_json_flag
 
-    b = bench.add_parser("pareto", help="run time against error on the validation scene "
-                                        "across FVM settings and K sources (the front)")
+    b = bench.add_parser("pareto", help="run time against error on the validation scene: FVM "
+                                        "settings, surrogates, RVE size and protocol, the DEM "
+                                        "reference's steps (the fronts)")
     b.add_argument("--quick", action="store_true",
-                   help="three settings instead of fifteen (about a minute)")
+                   help="the FVM at three settings, the four K sources at one, the DEM "
+                        "reference over 100 s, no RVE campaigns (about 30 s; the full run "
+                        "takes about 15 min)")
     add_json_flag(b)
     b.set_defaults(func=cmd_bench_pareto, human=pareto_text)
 
 
 def cmd_bench_pareto(args: argparse.Namespace) -> dict:
+    import sys
+
     from .pareto import run_pareto
 
-    return run_pareto(quick=args.quick)
+    t0 = time.perf_counter()
+    return run_pareto(quick=args.quick, progress=lambda label: print(
+        f"[{time.perf_counter() - t0:6.1f} s] {label}", file=sys.stderr, flush=True))
 
 
 def pareto_text(result: dict) -> str:
-    lines = ["setting                          K       A %    B %  mean %   FVM s  front"]
-    front = {(p["setting"], p["k_source"]) for p in result["front"]}
-    for p in sorted(result["points"], key=lambda p: p["fvm_time_s"]):
-        lines.append(f"{p['setting']:<32} {p['k_source']:<6} {p['error_a']:5.2f}  "
-                     f"{p['error_b']:5.2f}  {p['error_mean']:5.2f}  {p['fvm_time_s']:6.3f}  "
-                     f"{'*' if (p['setting'], p['k_source']) in front else ''}")
+    lines = ["stage      setting                                    K          A %    B %  "
+             "mean %  online s  total s  front"]
+    front = {(p["stage"], p["setting"], p["k_source"]) for p in result["front"]}
+    for p in sorted(result["points"], key=lambda p: p["total_s"]):
+        lines.append(f"{p['stage']:<10} {p['setting']:<42} {p['k_source']:<9} "
+                     f"{p['error_a']:5.2f}  {p['error_b']:5.2f}  {p['error_mean']:5.2f}  "
+                     f"{p['online_s']:8.3f}  {p['total_s']:7.1f}  "
+                     f"{'*' if (p['stage'], p['setting'], p['k_source']) in front else ''}")
     for bound in ("1", "2"):
-        best = result[f"cheapest_within_{bound}_percent"]
-        lines.append(f"cheapest within {bound} % at A, B and the mean: "
-                     + (f"{best['setting']}, K {best['k_source']}" if best else "none"))
+        for what, part in (("offline + online", result), ("online", result["online"])):
+            best = part[f"cheapest_within_{bound}_percent"]
+            lines.append(f"cheapest ({what}) within {bound} % at A, B and the mean: "
+                         + (f"{best['setting']}, K {best['k_source']}" if best else "none"))
+    dem = result["stages"]["dem"]
+    lines.append(f"DEM reference against the explicit pipe model over {dem['horizon_s']:g} s:")
+    for p in dem["points"]:
+        lines.append(f"  {p['setting']:<32} A {p['error_a']:.4f}  B {p['error_b']:.4f}  "
+                     f"mean {p['error_mean']:.4f} %  {p['online_s']:.2f} s")
     for r in result["refused"]:
-        lines.append(f"refused: {r['setting']}: {r['reason']}")
+        lines.append(f"refused: {r['stage']}: {r['setting']}: {r['reason']}")
     return "\n".join(lines)

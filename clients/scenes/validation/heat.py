@@ -220,15 +220,12 @@ def solve_heat_adaptive(graph: ConductanceGraph, weight: np.ndarray, cell_of_dis
                         wall_time=time.perf_counter() - t0, counts=result.counts())
 
 
-def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph,
-                   frozen: np.ndarray, window: float) -> dict:
-    """The explicit pipe model of the coupled DEM (forward Euler at half its stable step, the
-    kernel the DEM step calls) over ``window`` s, against the frozen-network temperatures
-    ``frozen`` (K, [n]) at the same time.
-
-    Returns the largest and mean |ΔT| over the disks at the end of the window (K), the wall
-    time and the steps.
-    """
+def explicit_series(packing: Packing, material: Material, graph: ConductanceGraph,
+                    times: Sequence[float]) -> tuple[np.ndarray, dict]:
+    """The explicit pipe model of the coupled DEM from 0 K (forward Euler at half its stable
+    step, the kernel the DEM step calls), the disk temperatures (K, [len(times), n]) at
+    ``times`` (s, increasing), and what it did (steps, dt s, wall time s). Each interval
+    between two times is split into whole steps no longer than half the stable step."""
     x, r = packing.position, packing.radius
     n = packing.n
     pairs = graph.pairs[np.lexsort((graph.pairs[:, 1], graph.pairs[:, 0]))]
@@ -238,23 +235,46 @@ def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph
     sums = np.bincount(graph.pairs[:, 0], graph.pair_conductance, n) + np.bincount(
         graph.pairs[:, 1], graph.pair_conductance, n) + np.bincount(
         graph.wall_links[:, 0], graph.wall_conductance, n)
-    dt_explicit = 0.5 * explicit_stable_step(graph.heat_capacity, sums)
-    steps = int(np.ceil(window / dt_explicit))
-    dt_explicit = window / steps
+    dt_max = 0.5 * explicit_stable_step(graph.heat_capacity, sums)
     fixed = np.zeros(4, np.int64)
     fixed[BOTTOM_WALL] = 1
     mass = material.density * np.pi * r**2
     temperature = np.zeros(n)
+    out = np.empty((len(times), n))
+    t_now, total, dt = 0.0, 0, dt_max
     t0 = time.perf_counter()
-    integrate_explicit_heat(steps, dt_explicit, x, r, mass, material.heat_capacity, start, nbr,
-                            temperature, material.conductivity, packing.walls,
-                            graph.wall_temperature, fixed, np.zeros(n))
+    for k, t in enumerate(times):
+        if t < t_now:
+            raise ValueError(f"explicit_series: times must increase, {t} after {t_now}")
+        steps = int(np.ceil((t - t_now) / dt_max))
+        if steps:
+            dt = (t - t_now) / steps
+            integrate_explicit_heat(steps, dt, x, r, mass, material.heat_capacity, start, nbr,
+                                    temperature, material.conductivity, packing.walls,
+                                    graph.wall_temperature, fixed, np.zeros(n))
+        out[k] = temperature
+        t_now, total = t, total + steps
+    return out, {"explicit_steps": total, "explicit_dt_s": dt,
+                 "wall_time_s": time.perf_counter() - t0}
+
+
+def explicit_check(packing: Packing, material: Material, graph: ConductanceGraph,
+                   frozen: np.ndarray, window: float) -> dict:
+    """The explicit pipe model (:func:`explicit_series`) over ``window`` s, against the
+    frozen-network temperatures ``frozen`` (K, [n]) at the same time.
+
+    Returns the largest and mean |ΔT| over the disks at the end of the window (K), the wall
+    time and the steps.
+    """
+    states, run = explicit_series(packing, material, graph, [window])
+    temperature = states[0]
     diff = np.abs(frozen - temperature)
-    return {"window_s": window, "explicit_steps": steps, "explicit_dt_s": dt_explicit,
+    return {"window_s": window, "explicit_steps": run["explicit_steps"],
+            "explicit_dt_s": run["explicit_dt_s"],
             "max_abs_difference_k": float(diff.max()),
             "mean_abs_difference_k": float(diff.mean()),
             "mean_temperature_k": float(np.mean(temperature)),
-            "wall_time_s": time.perf_counter() - t0}
+            "wall_time_s": run["wall_time_s"]}
 
 
 def coupled_step_time(packing: Packing, material: Material, steps: int = 400) -> dict:

@@ -1,32 +1,66 @@
-"""``grainheat bench pareto``: run time against error on the validation scene (issue 12, the
-FVM stage and the two K sources so far).
+"""``grainheat bench pareto``: run time against error across the pipeline (issue 12).
 
-Each setting runs the whole validation scene on the shipped packing (``run_validation``,
-its checks off) and reports, for K from direct homogenization of the sub-regions
-("direct") and from the ANN through the service ("ann"), the three error figures of the
-validation report (max over time of |T_FVM − T_DEM| / 100 K at A, at B and for the mean, %)
-and the FVM's wall time. The front: the settings no other beats in both time and the worst
-of the three errors. Not yet measured here: the RVE size and protocol of the database, the
-other surrogates, the DEM reference's own settings, and the stress campaign.
+Every point is a setting of the validation scene on the shipped 13 500-disk packing, scored
+by the three error figures of the validation report (max over time of |T_FVM − T_DEM| / 100 K
+at A, at B and for the mean, %) against the DEM reference (frozen network, staged BDF2), and
+by its cost:
+
+- ``online_s``: what a user pays per scene: the FVM run, with the K queries in it (ANN
+  through the service over HTTP), the baselines' evaluation, or for "direct" the
+  homogenization of the sub-regions (which needs the packing itself);
+- ``offline_s``: what the surrogate cost once: the database's RVE jobs (the sum of their wall
+  times, core-seconds) and the fit or training;
+- ``total_s``: the two together.
+
+Stages (``stages`` in the answer; ``points`` holds them all):
+
+- ``fvm``: grids 40 × 8 … 320 × 64, Euler and BDF2 at fixed dt, the error-controlled steps,
+  K direct and from the ANN;
+- ``surrogate``: K direct, from the ANN, the Delaunay piecewise-linear interpolant and the
+  quadratic polynomial of the shipped database;
+- ``rve`` (not with ``quick``): a small campaign per RVE size and protocol (the method's wall
+  speed all the way, or the fast approach), each database's ANN and quadratic;
+- ``dem`` (its own table, not in ``points``): the DEM reference's frozen-network steps and
+  tolerances against the explicit pipe model of the coupled DEM (over the first 100 s with
+  ``quick``, the whole 5000 s otherwise).
+
+The front of a set of points: those no other point beats in both the cost and the worst of the
+three errors.
 """
 from __future__ import annotations
 
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 Setting = tuple[str, dict[str, Any]]
-QUICK: list[Setting] = [("40 × 8, Euler dt = 1 s", {"nx": 40, "ny": 8}),
-                        ("80 × 16, Euler dt = 1 s", {}),
-                        ("80 × 16, adaptive 0.1 K", {"fvm_tolerance": 0.1})]
-FULL: list[Setting] = [*[(f"{nx} × {ny}, Euler dt = 1 s", {"nx": nx, "ny": ny})
-          for nx, ny in ((40, 8), (80, 16), (160, 32), (320, 64))],
-        *[(f"80 × 16, {scheme} dt = {dt:g} s", {"fvm_dt": dt, "fvm_scheme": scheme.lower()})
-          for scheme in ("Euler", "BDF2") for dt in (5.0, 20.0, 100.0)],
-        ("80 × 16, BDF2 dt = 1 s", {"fvm_scheme": "bdf2"}),
-        *[(f"80 × 16, adaptive {tol:g} K", {"fvm_tolerance": tol}) for tol in (0.3, 0.1, 0.03)]]
-SOURCES = (("direct", "without_ml"), ("ann", "with_ml"))
+FVM_QUICK: list[Setting] = [("40 × 8, Euler dt = 1 s", {"nx": 40, "ny": 8}),
+                            ("80 × 16, Euler dt = 1 s", {}),
+                            ("80 × 16, adaptive 0.1 K", {"fvm_tolerance": 0.1})]
+FVM_FULL: list[Setting] = [
+    *[(f"{nx} × {ny}, Euler dt = 1 s", {"nx": nx, "ny": ny})
+      for nx, ny in ((40, 8), (80, 16), (160, 32), (320, 64))],
+    *[(f"80 × 16, {scheme} dt = {dt:g} s", {"fvm_dt": dt, "fvm_scheme": scheme.lower()})
+      for scheme in ("Euler", "BDF2") for dt in (5.0, 20.0, 100.0)],
+    ("80 × 16, BDF2 dt = 1 s", {"fvm_scheme": "bdf2"}),
+    *[(f"80 × 16, adaptive {tol:g} K", {"fvm_tolerance": tol}) for tol in (0.3, 0.1, 0.03)]]
+SURROGATE_FVM_QUICK: list[Setting] = [("80 × 16, Euler dt = 1 s", {})]
+SURROGATE_FVM_FULL: list[Setting] = [*SURROGATE_FVM_QUICK,
+                                     ("80 × 16, adaptive 0.1 K", {"fvm_tolerance": 0.1})]
+SURROGATES = ("direct", "ann", "delaunay", "quadratic")
+RVE_SIZES = (200, 500, 1000)
+RVE_PROTOCOLS = ("method", "fast")  # the method's wall speed all the way; the fast approach
+RVE_POROSITIES = (0.10, 0.12, 0.14, 0.16, 0.18)
+RVE_RATIOS = 4  # wall-speed ratios from 1 to 0: 5 × 4 = 20 RVEs per campaign
+DEM_HORIZON = {True: 100.0, False: 5000.0}  # s, quick or not
+EXPLICIT_TIMES_EVERY = 25.0  # s between the explicit model's samples after the first 25 s
 
 
-def pareto_front(points: list[dict], cost: str = "fvm_time_s",
+def pareto_front(points: list[dict], cost: str = "online_s",
                  error: str = "error_max") -> list[dict]:
     """The points no other point beats in both ``cost`` and ``error``, cheapest first (so
     along the front the cost rises and the error falls)."""
@@ -37,48 +71,333 @@ def pareto_front(points: list[dict], cost: str = "fvm_time_s",
     return front
 
 
-def cheapest_within(points: list[dict], bound: float) -> dict | None:
+def cheapest_within(points: list[dict], bound: float, cost: str = "online_s") -> dict | None:
     """The cheapest point with every error figure (A, B, mean) within ``bound`` %."""
     ok = [p for p in points if max(p["error_a"], p["error_b"], p["error_mean"]) <= bound]
-    return min(ok, key=lambda p: p["fvm_time_s"]) if ok else None
+    return min(ok, key=lambda p: p[cost]) if ok else None
 
 
-def run_pareto(quick: bool = False, progress=None) -> dict:
+def summarize(points: list[dict], cost: str) -> dict:
+    """The front and the cheapest settings within 1 % and 2 % of a set of points."""
+    return {"points": points, "cost": cost, "front": pareto_front(points, cost),
+            "cheapest_within_1_percent": cheapest_within(points, 1.0, cost),
+            "cheapest_within_2_percent": cheapest_within(points, 2.0, cost)}
+
+
+def database_cost(db: Path) -> dict:
+    """The RVE jobs of a database: count, particles and the sum of their wall times (s)."""
+    import sqlite3
+
+    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as con:
+        jobs, seconds = con.execute("SELECT COUNT(*), COALESCE(SUM(wall_time), 0) FROM jobs "
+                                    "WHERE status = 'done'").fetchone()
+        sizes = [r[0] for r in con.execute("SELECT DISTINCT particles FROM specs")]
+    return {"rves": int(jobs), "rve_seconds": float(seconds), "particles": sizes}
+
+
+class Baselines:
+    """The Delaunay and quadratic surrogates of a database (all its RVEs, with their 90°
+    twins), fitted once; ``fit_s`` their fitting time."""
+
+    def __init__(self, db: Path):
+        from grainheat.db.export import dataset
+        from grainheat.db.store import Store
+        from grainheat.services.training.baselines import DelaunayLinear, Quadratic
+
+        with Store(db) as store:
+            data = dataset(store, "rot90")
+        x = np.column_stack([data["porosity"], data["f"]])
+        y = np.column_stack([data["kxx"], data["kyy"]])
+        self.models, self.fit_s = {}, {}
+        for name, cls in (("delaunay", DelaunayLinear), ("quadratic", Quadratic)):
+            t0 = time.perf_counter()
+            self.models[name] = cls(x, y)
+            self.fit_s[name] = time.perf_counter() - t0
+
+    def conductivity(self, name: str, maps, k: float):
+        """(a field ConductivitySpec of K = k K̃ at the sub-regions, evaluation time s)."""
+        from grainheat.clients.fvm.scene import ConductivitySpec
+
+        t0 = time.perf_counter()
+        x = np.column_stack([maps.porosity.ravel(), maps.scalar_fabric.ravel()])
+        kt = self.models[name](x)
+        seconds = time.perf_counter() - t0
+        if not np.all(np.isfinite(kt) & (kt > 0)):
+            raise ValueError(f"the {name} surrogate answers a non-positive K̃ at the "
+                             "sub-regions")
+        shape = maps.porosity.shape
+        return ConductivitySpec(provider="field", kxx=(k * kt[:, 0]).reshape(shape).tolist(),
+                                kyy=(k * kt[:, 1]).reshape(shape).tolist(),
+                                kxy=np.zeros(shape).tolist()), seconds
+
+
+class Scorer:
+    """Runs FVM settings against DEM references built once per grid."""
+
+    def __init__(self, packing):
+        self.packing = packing
+        self.references: dict[tuple, Any] = {}
+
+    def reference(self, settings):
+        from .scene import dem_reference
+
+        key = (settings.nx, settings.ny)
+        if key not in self.references:
+            self.references[key] = dem_reference(self.packing, settings)
+        return self.references[key]
+
+    def score(self, settings, conductivity, extra_s: float = 0.0) -> dict:
+        """Errors (%) and times (s) of one FVM run; ``extra_s`` is added to its online cost."""
+        from .scene import compare, run_fvm
+
+        reference = self.reference(settings)
+        run = run_fvm(self.packing, reference, conductivity, settings)
+        errors = compare(self.packing, reference, run, settings)["errors"]
+        return {"grid": {"nx": reference.settings.nx, "ny": reference.settings.ny},
+                "scheme": run["scheme"], "steps": run["stepping"]["steps"],
+                "error_a": errors["A"], "error_b": errors["B"], "error_mean": errors["mean"],
+                "error_max": max(errors["A"], errors["B"], errors["mean"]),
+                "fvm_time_s": run["wall_time_s"],
+                "online_s": run["wall_time_s"] + extra_s}
+
+
+def _service_conductivity(url: str):
+    from grainheat.clients.fvm.scene import ConductivitySpec
+
+    return ConductivitySpec(provider="http", url=url, outside="clamp")
+
+
+def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool,
+                              progress) -> tuple[list[dict], list[dict], list[dict]]:
+    from grainheat.services.inference.launch import start_service, stop_service
+    from grainheat.services.training.card import load_card
+
+    from .scene import ValidationSettings, direct_conductivity
+
+    packing = scorer.packing
+    k = packing.spec.material.conductivity
+    shipped = database_cost(db)
+    training_s = float(load_card(model)["training"]["wall_time_s"])
+    baselines = Baselines(db)
+    database = (f"shipped: {shipped['rves']} RVEs of {'/'.join(map(str, shipped['particles']))}"
+                " disks, fast approach")
+    offline = {"direct": 0.0, "ann": shipped["rve_seconds"] + training_s,
+               **{name: shipped["rve_seconds"] + s for name, s in baselines.fit_s.items()}}
+    fvm_points: list[dict] = []
+    surrogate_points: list[dict] = []
+    refused: list[dict] = []
+    proc, url = start_service(model)
+    try:
+        stages = (("fvm", FVM_QUICK if quick else FVM_FULL, ("direct", "ann")),
+                  ("surrogate", SURROGATE_FVM_QUICK if quick else SURROGATE_FVM_FULL,
+                   SURROGATES))
+        for stage, settings_list, sources in stages:
+            for label, overrides in settings_list:
+                settings = ValidationSettings(checks=False, **overrides)
+                try:
+                    reference = scorer.reference(replace(settings))
+                except ValueError as err:  # e.g. a grid finer than the disks
+                    refused.append({"stage": stage, "setting": label, "reason": str(err)})
+                    continue
+                for source in sources:
+                    extra = 0.0
+                    if source == "direct":
+                        spec, extra = (direct_conductivity(packing, reference.maps),
+                                       reference.walls["subregions"])
+                    elif source == "ann":
+                        spec = _service_conductivity(url)
+                    else:
+                        spec, extra = baselines.conductivity(source, reference.maps, k)
+                    point = scorer.score(settings, spec, extra)
+                    point.update(stage=stage, setting=label, k_source=source,
+                                 database=None if source == "direct" else database,
+                                 offline_s=offline[source])
+                    point["total_s"] = point["online_s"] + point["offline_s"]
+                    (fvm_points if stage == "fvm" else surrogate_points).append(point)
+                if progress is not None:
+                    progress(f"{stage}: {label}")
+    finally:
+        stop_service(proc)
+    return fvm_points, surrogate_points, refused
+
+
+def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], list[dict]]:
+    """A small campaign per RVE size and protocol, its ANN and quadratic, on 80 × 16 cells
+    with implicit Euler at dt = 1 s (the method's FVM)."""
+    from grainheat.db.store import Store
+    from grainheat.services.executor import make_executor
+    from grainheat.services.inference.launch import start_service, stop_service
+    from grainheat.services.rve.protocol import ProtocolSettings
+    from grainheat.services.training.card import load_card
+    from grainheat.services.training.job import run_training
+    from grainheat.services.worker.campaign import Campaign, Count
+    from grainheat.services.worker.coordinator import run_campaign
+
+    from .scene import ValidationSettings
+
+    settings = ValidationSettings(checks=False)
+    packing = scorer.packing
+    k = packing.spec.material.conductivity
+    points, campaigns = [], []
+    with tempfile.TemporaryDirectory(prefix="grainheat-pareto-") as tmp:
+        for particles in RVE_SIZES:
+            for protocol in RVE_PROTOCOLS:
+                how = "method speed" if protocol == "method" else "fast approach"
+                name = f"{particles} disks, {how}"
+                folder = Path(tmp) / f"{particles}-{protocol}"
+                folder.mkdir()
+                db = folder / "grainheat.sqlite"
+                campaign = Campaign(
+                    name=f"pareto-{particles}-{protocol}", particles=particles,
+                    porosities=list(RVE_POROSITIES), ratios=Count(count=RVE_RATIOS),
+                    protocol=ProtocolSettings(approach_speed=None) if protocol == "method"
+                    else ProtocolSettings())
+                t0 = time.perf_counter()
+                with Store(db, create=True) as store:
+                    store.enqueue(campaign.specs(), campaign.name)
+                    with make_executor(workers, None) as (executor, where):
+                        run = run_campaign(store, executor, 2, where, slots=workers)
+                    campaign_wall = time.perf_counter() - t0
+                    trained = run_training(store, folder, seed=0)
+                cost = database_cost(db)
+                model = Path(trained["files"]["model"])
+                training_s = float(load_card(model)["training"]["wall_time_s"])
+                baselines = Baselines(db)
+                campaigns.append({"database": name, "particles": particles,
+                                  "protocol": protocol, **cost,
+                                  "failed": run.get("counts", {}).get("failed", 0),
+                                  "campaign_wall_s": campaign_wall,
+                                  "training_s": training_s,
+                                  "validation_r2": trained["metrics"]["validation"]})
+                reference = scorer.reference(settings)
+                proc, url = start_service(model)
+                try:
+                    point = scorer.score(settings, _service_conductivity(url))
+                finally:
+                    stop_service(proc)
+                sources = [("ann", point, training_s)]
+                spec, extra = baselines.conductivity("quadratic", reference.maps, k)
+                sources.append(("quadratic", scorer.score(settings, spec, extra),
+                                baselines.fit_s["quadratic"]))
+                for source, point, fit_s in sources:
+                    point.update(stage="rve", setting=f"80 × 16, Euler dt = 1 s; {name}",
+                                 k_source=source, database=name,
+                                 offline_s=cost["rve_seconds"] + fit_s)
+                    point["total_s"] = point["online_s"] + point["offline_s"]
+                    points.append(point)
+                if progress is not None:
+                    progress(f"rve: {name}")
+    return points, campaigns
+
+
+def _dem_stage(packing, quick: bool, progress) -> dict:
+    """The frozen network's steps and tolerances against the explicit pipe model of the
+    coupled DEM, at the probe windows and for the mean of the 80 × 16 scene."""
+    from grainheat.clients.fvm.grid import Grid
+
+    from .heat import (
+        DEFAULT_STEPS,
+        _averages,
+        explicit_series,
+        heated_graph,
+        solve_heat,
+        solve_heat_adaptive,
+    )
+    from .sampling import cell_of_disks
+    from .scene import ValidationSettings, probe_points, probe_window_cells
+
+    horizon = DEM_HORIZON[quick]
+    settings = ValidationSettings(checks=False)
+    w, h = packing.spec.width, packing.spec.height
+    grid = Grid.uniform(w, h, 80, 16)
+    windows = [probe_window_cells(grid, grid.nearest_cell(*p), settings.probe_window)
+               for p in probe_points(w, h, settings).values()]
+    graph = heated_graph(packing, packing.spec.material, 100.0)
+    area = np.pi * packing.radius**2
+    cell_of_disk = cell_of_disks(packing.position, grid.x_faces, grid.y_faces)
+    _, averages = _averages(graph, area, cell_of_disk, windows)
+    times = np.unique(np.concatenate([np.geomspace(0.25, 16.0, 7),
+                                      np.arange(EXPLICIT_TIMES_EVERY, horizon + 1e-9,
+                                                EXPLICIT_TIMES_EVERY)]))
+    times = times[times <= horizon]
+    states, explicit = explicit_series(packing, packing.spec.material, graph, times)
+    truth = np.array([[m, *c] for m, c in map(averages, states)])  # [t, (mean, A, B)]
+    if progress is not None:
+        progress(f"dem: explicit pipe model, {explicit['explicit_steps']} steps")
+
+    def clip(steps):
+        out = []
+        for until, dt in steps:
+            out.append((min(until, horizon), dt))
+            if until >= horizon:
+                break
+        return tuple(out)
+
+    staged = clip(DEFAULT_STEPS)
+    # label -> (scheme, stages) or a tolerance (K) of the error-controlled steps
+    candidates: dict[str, tuple | float] = {
+        "BDF2 staged (default)": ("bdf2", staged),
+        "BDF2 uniform 2 s": ("bdf2", ((horizon, 2.0),)),
+        "BDF2 uniform 5 s": ("bdf2", ((horizon, 5.0),)),
+        "Euler staged": ("euler", staged),
+        **({} if quick else {"BDF2 uniform 1 s": ("bdf2", ((horizon, 1.0),)),
+                             "BDF2 staged, 5 s after 400 s":
+                                 ("bdf2", DEFAULT_STEPS[:-1] + ((5000.0, 5.0),))}),
+        **{f"adaptive {tol:g} K": tol for tol in ((1e-2,) if quick else (1e-2, 3e-3, 1e-3))}}
+    rows = []
+    snaps = (horizon,)
+    for label, how in candidates.items():
+        if isinstance(how, float):
+            heat = solve_heat_adaptive(graph, area, cell_of_disk, windows, how, horizon, snaps)
+        else:
+            heat = solve_heat(graph, area, cell_of_disk, windows, how[1], how[0], snaps)
+        own = np.column_stack([heat.mean, heat.cells])
+        interp = np.column_stack([np.interp(times, heat.times, own[:, c]) for c in range(3)])
+        err = 100.0 * np.abs(interp - truth).max(axis=0) / 100.0  # % of 100 K
+        rows.append({"setting": label, "error_mean": float(err[0]), "error_a": float(err[1]),
+                     "error_b": float(err[2]), "error_max": float(err.max()),
+                     "steps": int(len(heat.times) - 1), "online_s": heat.wall_time,
+                     "max_over_disks_k": float(np.abs(heat.snapshots[horizon]
+                                                      - states[-1]).max())})
+        if progress is not None:
+            progress(f"dem: {label}")
+    return {**summarize(rows, "online_s"), "horizon_s": horizon,
+            "explicit": {**explicit, "samples": int(times.size)}}
+
+
+def run_pareto(quick: bool = False, progress=None, rve: bool | None = None) -> dict:
+    """Every stage (module docstring); ``rve`` defaults to ``not quick``."""
     from grainheat.clients.fvm.scene import load_scene, run_scene
+    from grainheat.db.store import default_db_path
     from grainheat.services.inference.cli import choose_model
 
     from .packing import default_packing_path, load_packing
-    from .scene import BASE_SCENE, ValidationSettings, run_validation
+    from .scene import BASE_SCENE
 
     packing = load_packing(default_packing_path())
-    model = choose_model(None, None)
+    db = default_db_path()
+    model = choose_model(None, db)
     scene, base = load_scene(BASE_SCENE)
     run_scene(scene, base)  # warm: the first run of a process pays one-off loading
-    points: list[dict[str, Any]] = []
-    refused = []
-    for label, overrides in QUICK if quick else FULL:
-        settings = ValidationSettings(checks=False, **overrides)
-        try:
-            result = run_validation(packing, model, settings)
-        except ValueError as err:  # e.g. a grid finer than the disks
-            refused.append({"setting": label, "reason": str(err)})
-            continue
-        result.pop("arrays")
-        for source, run in SOURCES:
-            e = result["errors_percent"][run]
-            fvm = result["fvm"][run]
-            points.append({"setting": label, "k_source": source,
-                           "grid": result["grid"], "scheme": fvm["scheme"],
-                           "steps": fvm["stepping"]["steps"],
-                           "error_a": e["A"], "error_b": e["B"], "error_mean": e["mean"],
-                           "error_max": max(e["A"], e["B"], e["mean"]),
-                           "fvm_time_s": fvm["wall_time_s"]})
-        if progress is not None:
-            progress(label)
-    return {"points": points, "refused": refused,
-            "front": pareto_front(points),
-            "cheapest_within_1_percent": cheapest_within(points, 1.0),
-            "cheapest_within_2_percent": cheapest_within(points, 2.0),
+    scorer = Scorer(packing)
+    fvm, surrogate, refused = _fvm_and_surrogate_stages(scorer, model, db, quick, progress)
+    stages = {"fvm": summarize(fvm, "online_s"), "surrogate": summarize(surrogate, "online_s")}
+    points = fvm + surrogate
+    campaigns: list[dict] = []
+    if rve if rve is not None else not quick:
+        rve_points, campaigns = _rve_stage(scorer, progress)
+        stages["rve"] = summarize(rve_points, "total_s")
+        points += rve_points
+    stages["dem"] = _dem_stage(packing, quick, progress)
+    whole = summarize(points, "total_s")
+    online = summarize(points, "online_s")
+    return {"points": points, "refused": refused, "front": whole["front"],
+            "cost": "total_s",
+            "cheapest_within_1_percent": whole["cheapest_within_1_percent"],
+            "cheapest_within_2_percent": whole["cheapest_within_2_percent"],
+            "online": {key: online[key] for key in
+                       ("front", "cheapest_within_1_percent", "cheapest_within_2_percent")},
+            "stages": stages, "campaigns": campaigns,
             "dem_reference": "the shipped packing's frozen network, staged BDF2 (the "
                              "validation scene's default)",
             "quick": quick}
