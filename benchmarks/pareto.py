@@ -1,7 +1,9 @@
-"""Run time against error on the validation scene (issue 12, the FVM stage): every setting
-of ``grainheat bench pareto``, the table and the figure in docs/benchmarks.md.
+"""Run time against error across the pipeline (issue 12): every stage of
+``grainheat bench pareto``, the tables and figures of docs/benchmarks.md (its "pareto"
+section).
 
-    python benchmarks/pareto.py --write        # ~3 min
+    python benchmarks/pareto.py --write        # ~15 min (six RVE campaigns of 20)
+    python benchmarks/pareto.py --quick        # ~30 s, prints only
 """
 from __future__ import annotations
 
@@ -9,91 +11,171 @@ import argparse
 import json
 from pathlib import Path
 
-from grainheat.clients.scenes.validation.pareto import run_pareto
+from _tables import replace_section
+
+from grainheat.clients.scenes.validation.pareto import (
+    RVE_POROSITIES,
+    RVE_RATIOS,
+    run_pareto,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURE = ROOT / "docs" / "figures" / "pareto_fvm.png"
+DOC = ROOT / "docs" / "benchmarks.md"
+FIGURES = ROOT / "docs" / "figures"
+MARKERS = {"direct": "o", "ann": "s", "delaunay": "^", "quadratic": "D"}
 
 
-def figure(result: dict) -> None:
+def _panel(ax, points, front, cost, title, xlabel):
+    for source, marker in MARKERS.items():
+        pts = [p for p in points if p.get("k_source", "dem") == source]
+        if pts:
+            ax.scatter([p[cost] for p in pts], [p["error_max"] for p in pts], marker=marker,
+                       label=f"K: {source}", alpha=0.8)
+    if not any("k_source" in p for p in points):
+        ax.scatter([p[cost] for p in points], [p["error_max"] for p in points], marker="o")
+        for p in points:
+            ax.annotate(p["setting"], (p[cost], p["error_max"]), fontsize=6)
+    ax.step([p[cost] for p in front], [p["error_max"] for p in front], where="post",
+            color="k", lw=1, label="front")
+    for bound in (1.0, 2.0):
+        ax.axhline(bound, color="grey", ls=":", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("worst of A, B, mean (%)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7)
+
+
+def figures(result: dict) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
-    for source, marker in (("direct", "o"), ("ann", "s")):
-        pts = [p for p in result["points"] if p["k_source"] == source]
-        ax.scatter([p["fvm_time_s"] for p in pts], [p["error_max"] for p in pts],
-                   marker=marker, label=f"K: {source}", alpha=0.8)
-    front = result["front"]
-    ax.step([p["fvm_time_s"] for p in front], [p["error_max"] for p in front], where="post",
-            color="k", lw=1, label="front")
-    for bound in (1.0, 2.0):
-        ax.axhline(bound, color="grey", ls=":", lw=0.8)
-    ax.set_xscale("log")
-    ax.set_xlabel("FVM wall time (s, 5000 s of heating)")
-    ax.set_ylabel("worst of A, B, mean: max |T_FVM − T_DEM| / 100 K (%)")
-    ax.set_title("validation scene: run time against error")
-    ax.legend()
+    stages = result["stages"]
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    _panel(axes[0, 0], stages["fvm"]["points"], stages["fvm"]["front"], "online_s",
+           "FVM: grids, schemes, steps", "online wall time (s)")
+    _panel(axes[0, 1], stages["surrogate"]["points"], stages["surrogate"]["front"],
+           "online_s", "K source, 80 × 16", "online wall time (s)")
+    if "rve" in stages:
+        _panel(axes[1, 0], stages["rve"]["points"], stages["rve"]["front"], "total_s",
+               "RVE size and protocol (ANN, quadratic)", "offline + online (s)")
+        for p in stages["rve"]["points"]:
+            axes[1, 0].annotate(p["database"].replace(" disks, ", "\n"),
+                                (p["total_s"], p["error_max"]), fontsize=6)
+    dem = stages["dem"]
+    ax = axes[1, 1]
+    _panel(ax, dem["points"], dem["front"], "online_s",
+           f"DEM reference against the explicit model ({dem['horizon_s']:g} s)",
+           "frozen-network wall time (s)")
+    ax.set_yscale("log")
+    ax.set_ylabel("worst of A, B, mean (% of 100 K)")
     fig.tight_layout()
-    fig.savefig(FIGURE, dpi=120)
+    fig.savefig(FIGURES / "pareto_stages.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    _panel(ax, result["points"], result["front"], "total_s",
+           "validation scene: the whole pipeline", "offline (RVEs + fit) + online (s)")
+    fig.tight_layout()
+    fig.savefig(FIGURES / "pareto_pipeline.png", dpi=110)
     plt.close(fig)
 
 
-def document(result: dict) -> str:
-    rows = ["| setting | K | A (%) | B (%) | mean (%) | steps | FVM wall (s) | front |",
-            "|---|---|---|---|---|---|---|---|"]
-    front = {(p["setting"], p["k_source"]) for p in result["front"]}
-    for p in sorted(result["points"], key=lambda p: p["fvm_time_s"]):
+def _table(points, front, cost):
+    on = {(p["stage"], p["setting"], p["k_source"]) for p in front}
+    rows = ["| setting | K | A (%) | B (%) | mean (%) | steps | online (s) | offline (s) | "
+            "front |", "|---|---|---|---|---|---|---|---|---|"]
+    for p in sorted(points, key=lambda p: p[cost]):
         rows.append(f"| {p['setting']} | {p['k_source']} | {p['error_a']:.2f} | "
                     f"{p['error_b']:.2f} | {p['error_mean']:.2f} | {p['steps']} | "
-                    f"{p['fvm_time_s']:.3f} | "
-                    f"{'yes' if (p['setting'], p['k_source']) in front else ''} |")
-    best = {b: result[f"cheapest_within_{b}_percent"] for b in ("1", "2")}
-    verdict = [f"- Cheapest within {b} % at A, B and the mean: "
-               + (f"**{p['setting']}, K {p['k_source']}** ({p['fvm_time_s']:.3f} s)" if p
-                  else "none") for b, p in best.items()]
-    refused = [f"- Refused: {r['setting']}: {r['reason']}" for r in result["refused"]]
-    return "\n".join([
-        "# Run time against error (issue 12)", "",
-        "Regenerate: `cd benchmarks && ../.venv/bin/python pareto.py --write` (about 3 min; "
-        "`grainheat bench pareto --quick` runs three of the settings).", "",
-        "## The validation scene: FVM settings and K sources", "",
-        "Each setting runs the validation scene on the shipped 13 500-disk packing against its "
-        "DEM reference (frozen network, staged BDF2). Errors are the three figures of the "
-        "validation report (max over time of |T_FVM − T_DEM| / 100 K); the wall time is the "
-        "FVM's (5000 s of heating, K from the field or from the service over HTTP).", "",
-        "![error against time](figures/pareto_fvm.png)", "", *rows, "", *verdict, *refused,
+                    f"{p['online_s']:.3f} | {p['offline_s']:.0f} | "
+                    f"{'yes' if (p['stage'], p['setting'], p['k_source']) in on else ''} |")
+    return rows
+
+
+def _best(result, cost_name):
+    out = []
+    for bound in ("1", "2"):
+        p = result[f"cheapest_within_{bound}_percent"]
+        out.append(f"- cheapest within {bound} % at A, B and the mean ({cost_name}): "
+                   + (f"**{p['setting']}, K {p['k_source']}** (online {p['online_s']:.3f} s, "
+                      f"offline {p['offline_s']:.0f} s)" if p else "none"))
+    return out
+
+
+def document(result: dict) -> str:
+    stages = result["stages"]
+    lines = [
+        "Regenerate: `cd benchmarks && ../.venv/bin/python pareto.py --write` (about 15 min; "
+        "`grainheat bench pareto --quick` runs a subset in about 30 s and is a test).", "",
+        "Every point runs the validation scene on the shipped 13 500-disk packing and is scored "
+        "by the validation report's three figures, max over time of |T_FVM − T_DEM| / 100 K at "
+        "A, at B and for the mean, against the DEM reference (frozen network, staged BDF2). "
+        "*Online* is what one scene costs: the FVM run with its K queries (the ANN through the "
+        "real service over HTTP), the baselines' evaluation, or for *direct* the homogenization "
+        "of the sub-regions, which needs the packing itself. *Offline* is what the surrogate "
+        "cost once: the sum of its database's RVE job wall times (core-seconds) and the fit. "
+        "The front: the points no other beats in both cost and the worst of the three errors.",
         "",
-        "Reading the table: with K from direct homogenization, on 80 × 16 cells, Euler "
-        "at dt = 5 s and the controller at any of its three tolerances keep A and B at their "
-        "dt = 1 s values; at dt = 20 and 100 s the time step's own error adds to them. Finer "
-        "grids lower the mean's error, which the first seconds set on a coarse grid, at many "
-        "times the cost. With the ANN's K no setting brings A and B within 1 %: the (η, f) "
-        "closure's extra error (docs/validation.md) does not shrink with the FVM's "
-        "resolution.", "",
-        "The defaults of `grainheat validate` stay the method's (80 × 16, implicit Euler, "
-        "dt = 1 s): this front covers the FVM stage only, and the cheaper settings it finds "
-        "(Euler at 5 s, the controller at 0.1 K with 40× fewer steps) are one flag away "
-        "(`--tolerance`).", "",
-        "## Not measured yet", "",
-        "- the database's RVE size (200, 500, 1000 disks) and protocol, the Delaunay and "
-        "quadratic surrogates, the DEM reference's own step and tolerance;",
-        "- the stability stress campaign (DEM, FVM, service, surrogate off its data) and the "
-        "peers side by side.", ""])
+        "![every stage](figures/pareto_stages.png)", "",
+        "![the whole pipeline](figures/pareto_pipeline.png)", "",
+        "### Recommended settings", "",
+        *_best(result, "offline + online"), *_best(result["online"], "online only"), "",
+        "### FVM: grid, scheme and step (K direct and from the ANN)", "",
+        *_table(stages["fvm"]["points"], stages["fvm"]["front"], "online_s"), "",
+        "### The K source (80 × 16)", "",
+        *_table(stages["surrogate"]["points"], stages["surrogate"]["front"], "online_s"), ""]
+    if "rve" in stages:
+        camp = ["| database | RVEs | failed | RVE core-s | campaign wall (s, 2 workers) | "
+                "ANN validation R² (xx, yy) | training (s) |", "|---|---|---|---|---|---|---|"]
+        for c in result["campaigns"]:
+            r2 = c["validation_r2"]
+            camp.append(f"| {c['database']} | {c['rves']} | {c['failed']} | "
+                        f"{c['rve_seconds']:.0f} | {c['campaign_wall_s']:.0f} | "
+                        f"{r2['r2_kxx']:.3f}, {r2['r2_kyy']:.3f} | {c['training_s']:.1f} |")
+        lines += [
+            "### RVE size and protocol of the database", "",
+            f"Each database is a campaign of {len(RVE_POROSITIES)} target porosities "
+            f"({', '.join(f'{e:g}' for e in RVE_POROSITIES)}) × {RVE_RATIOS} wall-speed "
+            "ratios (1 to 0) = 20 RVEs, with the method's wall speed all the way or the fast "
+            "approach; its own ANN (same training job as the shipped one) and quadratic; the "
+            "FVM is the method's (80 × 16, Euler dt = 1 s).", "", *camp, "",
+            *_table(stages["rve"]["points"], stages["rve"]["front"], "total_s"), ""]
+    dem = stages["dem"]
+    rows = ["| frozen-network steps | A (%) | B (%) | mean (%) | max over disks at the end (K) "
+            "| steps | wall (s) | front |", "|---|---|---|---|---|---|---|---|"]
+    on = {p["setting"] for p in dem["front"]}
+    for p in sorted(dem["points"], key=lambda p: p["online_s"]):
+        rows.append(f"| {p['setting']} | {p['error_a']:.4f} | {p['error_b']:.4f} | "
+                    f"{p['error_mean']:.4f} | {p['max_over_disks_k']:.4f} | {p['steps']} | "
+                    f"{p['online_s']:.2f} | {'yes' if p['setting'] in on else ''} |")
+    ex = dem["explicit"]
+    lines += [
+        "### The DEM reference against the explicit pipe model", "",
+        f"The explicit pipe model of the coupled DEM (forward Euler at half its stable step, "
+        f"{ex['explicit_steps']} steps, {ex['wall_time_s']:.0f} s) over {dem['horizon_s']:g} s, "
+        f"sampled at {ex['samples']} times; each frozen-network setting is interpolated to "
+        "them. Errors in % of 100 K (so in K) at A, B and for the mean.", "", *rows, ""]
+    return "\n".join(lines)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--write", action="store_true")
+    parser.add_argument("--json", type=Path, help="also save the whole answer there")
     args = parser.parse_args()
     result = run_pareto(quick=args.quick, progress=lambda label: print(label, flush=True))
-    print(json.dumps({k: v for k, v in result.items() if k != "points"}, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1, default=float))
+    print(json.dumps({k: result[k] for k in ("cheapest_within_1_percent",
+                                             "cheapest_within_2_percent", "online")},
+                     indent=1, default=float))
     if args.write:
-        figure(result)
-        (ROOT / "docs" / "benchmarks.md").write_text(document(result))
+        figures(result)
+        replace_section(DOC, "pareto", document(result))
 
 
 if __name__ == "__main__":

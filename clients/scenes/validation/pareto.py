@@ -132,10 +132,11 @@ class Baselines:
 
 
 class Scorer:
-    """Runs FVM settings against DEM references built once per grid."""
+    """Runs FVM settings against DEM references built once per grid; each run's wall time
+    is the median of ``repeats`` runs (fewer once they took 5 s together)."""
 
-    def __init__(self, packing):
-        self.packing = packing
+    def __init__(self, packing, repeats: int = 1):
+        self.packing, self.repeats = packing, repeats
         self.references: dict[tuple, Any] = {}
 
     def reference(self, settings):
@@ -151,7 +152,11 @@ class Scorer:
         from .scene import compare, run_fvm
 
         reference = self.reference(settings)
-        run = run_fvm(self.packing, reference, conductivity, settings)
+        walls: list[float] = []
+        while len(walls) < self.repeats and (not walls or sum(walls) < 5.0):
+            run = run_fvm(self.packing, reference, conductivity, settings)
+            walls.append(run["wall_time_s"])
+        run["wall_time_s"] = float(np.median(walls))
         errors = compare(self.packing, reference, run, settings)["errors"]
         return {"grid": {"nx": reference.settings.nx, "ny": reference.settings.ny},
                 "scheme": run["scheme"], "steps": run["stepping"]["steps"],
@@ -379,7 +384,7 @@ def run_pareto(quick: bool = False, progress=None, rve: bool | None = None) -> d
     model = choose_model(None, db)
     scene, base = load_scene(BASE_SCENE)
     run_scene(scene, base)  # warm: the first run of a process pays one-off loading
-    scorer = Scorer(packing)
+    scorer = Scorer(packing, repeats=1 if quick else 3)
     fvm, surrogate, refused = _fvm_and_surrogate_stages(scorer, model, db, quick, progress)
     stages = {"fvm": summarize(fvm, "online_s"), "surrogate": summarize(surrogate, "online_s")}
     points = fvm + surrogate
