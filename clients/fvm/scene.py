@@ -583,7 +583,10 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
             f"[{bounded['min_k']:.6g}, {bounded['max_k']:.6g}] K outside the bounds "
             f"[{bounded['bounds_k'][0]:.6g}, {bounded['bounds_k'][1]:.6g}] K"
             + (" (Crank–Nicolson rings at this dt: use bdf2 or euler)"
-               if scene.time.scheme == "crank-nicolson" else ""))
+               if scene.time.scheme == "crank-nicolson" else "")
+            + (" (K_xy makes the scheme non-monotone: the nearer |K_xy| is to "
+               "sqrt(Kxx Kyy), the larger the excursion; a grid along K's principal axes "
+               "has none)" if not diagonal else ""))
     at = {t: int(np.argmin(np.abs(times - t))) for t in scene.output["times"]}
     profiles = {p.name: _profile(grid, p, snapshots) for p in scene.profiles}
     result = {
@@ -629,13 +632,14 @@ DMP_TOLERANCE = 1e-9  # relative to the bounds' span (at least 1 K): the solves 
 
 
 def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
-    """The discrete maximum principle: with diagonal K (an M-matrix), no flux side and no
-    source, every temperature stays within [min, max] of the initial one and the fixed
-    boundary ones. ``fields``: what the run recorded (probes and mean at every step, the
-    fields at the output times and at the end). Returns checked, held and the bounds."""
+    """The discrete maximum principle: with no flux side and no source, the exact solution
+    stays within [min, max] of the initial temperature and the fixed boundary ones, for any
+    SPD K. The scheme guarantees it for diagonal K (an M-matrix) only; with K_xy it is
+    checked all the same (``guaranteed`` false), since that is where it breaks (the stress
+    campaign in docs/benchmarks.md). ``fields``: what the run recorded (probes and mean at
+    every step, the fields at the output times and at the end). Returns checked, held,
+    guaranteed and the bounds."""
     sides = scene.boundary.values()
-    if not diagonal:
-        return {"checked": False, "why": "K has off-diagonal terms (no maximum principle)"}
     if any(b.kind == "flux" and b.value != 0 for b in sides):
         return {"checked": False, "why": "a flux side adds heat (no maximum principle)"}
     fixed = [b.value for b in sides if b.kind == "temperature"]
@@ -645,9 +649,12 @@ def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
     t_min = float(min(v.min() for v in values))
     t_max = float(max(v.max() for v in values))
     slack = DMP_TOLERANCE * max(hi - lo, 1.0)
-    return {"checked": True, "held": bool(lo - slack <= t_min and t_max <= hi + slack),
-            "bounds_k": [lo, hi], "min_k": t_min, "max_k": t_max,
-            "on": "probes and mean at every step, every cell at the output times and the end"}
+    out = {"checked": True, "held": bool(lo - slack <= t_min and t_max <= hi + slack),
+           "guaranteed": diagonal, "bounds_k": [lo, hi], "min_k": t_min, "max_k": t_max,
+           "on": "probes and mean at every step, every cell at the output times and the end"}
+    if not diagonal:
+        out["why"] = "K has off-diagonal terms: the scheme does not guarantee the bounds"
+    return out
 
 
 def _profile(grid: Grid, spec: ProfileSpec, snapshots: dict) -> dict:

@@ -69,3 +69,23 @@ def test_limits_are_refused_before_allocation_and_can_be_raised():
         big.check_limits()
     with pytest.raises(SceneError, match="GiB"):
         big.check_limits(max_cells=4096 * 4096, max_memory_gib=2.0)
+
+
+def test_a_full_tensor_is_checked_though_not_guaranteed_and_its_excursion_reported():
+    """Kxy = 0.99 √(Kxx Kyy): the exact solution stays in [0, 100] K (any SPD K), the
+    nine-point scheme does not: it undershoots by tens of kelvin (docs/benchmarks.md, the FVM
+    stress campaign), and the check and a warning say so. At Kxy = 0.25 √(Kxx Kyy) it holds."""
+    def run(rho):
+        raw = {**BASE, "grid": {"nx": 12, "ny": 12}, "domain": {"lx": 0.5, "ly": 0.5},
+               "time": {"dt": 100.0, "end": 5000.0}, "output": {"times": [5000.0]},
+               "conductivity": {"provider": "field", "kxx": 26.0, "kyy": 26.0,
+                                "kxy": rho * 26.0}, "probes": [], "profiles": []}
+        return run_scene(Scene.model_validate(raw, strict=True), Path("."))
+
+    bad = run(0.99)
+    mp = bad["maximum_principle"]
+    assert mp["checked"] and not mp["guaranteed"] and not mp["held"] and mp["min_k"] < -1.0
+    assert any("maximum principle failed" in w and "K_xy" in w
+               for w in bad["solver"]["warnings"])
+    mild = run(0.25)["maximum_principle"]
+    assert mild["checked"] and not mild["guaranteed"] and mild["held"]
