@@ -59,7 +59,7 @@ def test_quick_pareto_end_to_end():
         key = f"cheapest_within_{bound:g}_percent"
         _check_cheapest(r["points"], r[key], bound, "total_s")
         _check_cheapest(r["points"], r["online"][key], bound, "online_s")
-    for name, stage in r["stages"].items():
+    for stage in r["stages"].values():
         _check_front(stage["points"], stage["front"], stage["cost"])
     # the DEM reference against the explicit pipe model: the default steps are within
     # 0.1 % of 100 K (0.1 K) over the first 100 s, BDF2 at a uniform 5 s is not better

@@ -221,7 +221,7 @@ def solve_heat_adaptive(graph: ConductanceGraph, weight: np.ndarray, cell_of_dis
 
 
 def explicit_series(packing: Packing, material: Material, graph: ConductanceGraph,
-                    times: Sequence[float]) -> tuple[np.ndarray, dict]:
+                    times: Sequence[float] | np.ndarray) -> tuple[np.ndarray, dict]:
     """The explicit pipe model of the coupled DEM from 0 K (forward Euler at half its stable
     step, the kernel the DEM step calls), the disk temperatures (K, [len(times), n]) at
     ``times`` (s, increasing), and what it did (steps, dt s, wall time s). Each interval

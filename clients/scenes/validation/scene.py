@@ -211,10 +211,11 @@ def direct_conductivity(packing: Packing, maps: SubregionMaps):
 
 def resolved_after(packing: Packing, reference: DemReference) -> float:
     """s: the time by which heat has diffused across one FVM cell (module docstring)."""
-    material, maps = packing.spec.material, reference.maps
+    material, maps, ny = packing.spec.material, reference.maps, reference.settings.ny
+    assert ny is not None  # dem_reference fills it in
     alpha = np.mean(material.conductivity * maps.conductivity[..., 1]) / (
         material.density * material.heat_capacity * (1 - maps.porosity.mean()))
-    return float((packing.spec.height / reference.settings.ny) ** 2 / alpha)
+    return float((packing.spec.height / ny) ** 2 / alpha)
 
 
 def compare(packing: Packing, reference: DemReference, run: dict,
@@ -284,6 +285,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     k = material.conductivity
     w, h = spec.width, spec.height
     nx, ny = settings.nx, settings.ny
+    assert nx is not None and ny is not None  # dem_reference fills them in
     walls = dict(reference.walls)
     t0 = time.perf_counter()
     explicit = coupled = None
