@@ -11,6 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
 from _tables import replace_section
 
 from grainheat.clients.scenes.validation.pareto import (
@@ -105,6 +106,79 @@ def _best(result, cost_name):
     return out
 
 
+def _defaults(result: dict) -> list[str]:
+    """The defaults of ``grainheat validate`` against the method's steps, from the FVM stage."""
+    from grainheat.clients.scenes.validation.cli import RECOMMENDED_FVM_TOLERANCE as tol
+
+    pts = {(p["setting"], p["k_source"]): p for p in result["stages"]["fvm"]["points"]}
+    lines, gaps = [], []
+    for source in ("ann", "direct"):
+        a = pts.get((f"80 × 16, adaptive {tol:g} K", source))
+        m = pts.get(("80 × 16, Euler dt = 1 s", source))
+        if a and m:
+            lines.append(
+                f"  - K {source}: A, B, mean {a['error_a']:.2f} / {a['error_b']:.2f} / "
+                f"{a['error_mean']:.2f} % in {a['steps']} steps and {a['online_s']:.3f} s, "
+                f"against {m['error_a']:.2f} / {m['error_b']:.2f} / {m['error_mean']:.2f} % in "
+                f"{m['steps']} steps and {m['online_s']:.3f} s at the method's dt = 1 s.")
+            gaps += [abs(a[k] - m[k]) for k in ("error_a", "error_b", "error_mean")]
+    dem = {p["setting"]: p for p in result["stages"]["dem"]["points"]}
+    new, old = dem.get("BDF2 staged (default)"), dem.get(
+        "BDF2 staged, 2 s after 400 s (the former default)")
+    if new and old:
+        lines.append(f"  - The DEM reference's stages (5 s after 400 s): "
+                     f"{new['error_max']:.4f} % of 100 K from the explicit pipe model in "
+                     f"{new['online_s']:.2f} s, against {old['error_max']:.4f} % in "
+                     f"{old['online_s']:.2f} s with the former 2 s.")
+    return [f"The defaults that follow: `grainheat validate` keeps the method's grid (80 × 16), "
+            f"runs its DEM reference with staged BDF2 at 5 s after 400 s (on the DEM front "
+            f"below, where 2 s was not), and steps the FVM "
+            f"with the controller at {tol:g} K instead of 5000 fixed steps (`--dt 1` gives "
+            "the method's). At that tolerance the time step's error is below the model's: the "
+            f"errors differ from those at dt = 1 s by at most {max(gaps, default=0):.2f} "
+            "%-points:", *lines,
+            "", *_rve_reading(result)]
+
+
+def _rve_reading(result: dict) -> list[str]:
+    """What the RVE stage shows, from its points."""
+    if "rve" not in result["stages"]:
+        return []
+    pts = result["stages"]["rve"]["points"]
+    within = sorted({p["database"] for p in pts if p["error_max"] <= 1.0
+                     and max(p["error_a"], p["error_b"]) <= 1.0})
+    ann = {p["database"]: p for p in pts if p["k_source"] == "ann"}
+    shipped = next((p for p in result["stages"]["surrogate"]["points"]
+                    if p["k_source"] == "ann" and p["setting"] == "80 × 16, Euler dt = 1 s"),
+                   None)
+    spread = [max(p["error_a"], p["error_b"]) for p in ann.values()]
+    out = ["K direct is the cheapest of all, but it needs the packing itself: it is the "
+           "method's check, not a way to skip the DEM. With K from a surrogate, the answers "
+           "differ more between databases than between FVM settings:"]
+    worst_shipped = (f" (the shipped 136-RVE database's ANN: "
+                     f"{max(shipped['error_a'], shipped['error_b']):.2f} %)" if shipped else "")
+    out.append(f"- with the 20-RVE databases' own ANN the worse of A and B ranges over "
+               f"{min(spread):.2f}–{max(spread):.2f} %{worst_shipped};")
+    out.append("- within 1 % at A, B and the mean with their ANN or quadratic: "
+               + (", ".join(within) if within else "none") + ";")
+    camp = result["campaigns"]
+
+    def mean_of(protocol, key):
+        rows = [c for c in camp if c["protocol"] == protocol]
+        if key == "r2":
+            return float(np.mean([0.5 * (c["validation_r2"]["r2_kxx"]
+                                         + c["validation_r2"]["r2_kyy"]) for c in rows]))
+        return float(np.mean([c["rve_seconds"] / c["rves"] for c in rows]))
+
+    out.append(f"- per RVE the fast approach costs {mean_of('fast', 's'):.1f} s against "
+               f"{mean_of('method', 's'):.1f} s at the method's speed (means over the three "
+               f"sizes), with a mean validation R² of {mean_of('fast', 'r2'):.3f} against "
+               f"{mean_of('method', 'r2'):.3f}; a 20-RVE database's own sampling error (not "
+               "measured here: one seed per size and protocol) is as large as the differences "
+               "between the databases, so this front ranks them only roughly.")
+    return out
+
+
 def document(result: dict) -> str:
     stages = result["stages"]
     lines = [
@@ -122,7 +196,9 @@ def document(result: dict) -> str:
         "![every stage](figures/pareto_stages.png)", "",
         "![the whole pipeline](figures/pareto_pipeline.png)", "",
         "### Recommended settings", "",
-        *_best(result, "offline + online"), *_best(result["online"], "online only"), "",
+        *_best(result, "offline + online"), *_best(result["online"], "online only"),
+        *_best(result["with_a_surrogate"], "offline + online, K from a surrogate"), "",
+        *_defaults(result), "",
         "### FVM: grid, scheme and step (K direct and from the ANN)", "",
         *_table(stages["fvm"]["points"], stages["fvm"]["front"], "online_s"), "",
         "### The K source (80 × 16)", "",

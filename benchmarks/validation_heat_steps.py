@@ -2,10 +2,11 @@
 
 The shipped 13 500-disk packing, bottom wall 100 K, 5000 s: fixed BDF2 steps and the
 error-controlled extrapolated Euler (``solve_heat_adaptive``) at three tolerances. The
-reference is the staged default (``heat.DEFAULT_STEPS``) with every step 4 × finer (0.25 s
-after 400 s). Errors: the largest |T − T_ref| over all disks at 500, 1000, 2000 and 5000 s,
-and over time for the mean and the probe cells A and B (the reference interpolated
-linearly to each run's step times), in K.
+reference: the stages 1/128 s to 4 s, 1/16 s to 40 s, 0.25 s to 400 s and 0.5 s after (the
+former default, ``heat.DEFAULT_STEPS`` with 2 s after 400 s, 4 × finer). Errors: the
+largest |T − T_ref| over all disks at 500, 1000, 2000 and 5000 s, and over time for the mean
+and the probe cells A and B (the reference interpolated linearly to each run's step times),
+in K.
 
     python benchmarks/validation_heat_steps.py --write
 """
@@ -31,12 +32,14 @@ from grainheat.clients.scenes.validation.scene import OUTPUT_TIMES, ValidationSe
 
 ROOT = Path(__file__).resolve().parents[1]
 CANDIDATES = {
-    "staged (default)": DEFAULT_STEPS,
+    "staged (default, 5 s after 400 s)": DEFAULT_STEPS,
     "uniform 1 s": ((5000.0, 1.0),),
     "uniform 2 s": ((5000.0, 2.0),),
     "uniform 5 s": ((5000.0, 5.0),),
-    "staged, 5 s after 400 s": DEFAULT_STEPS[:-1] + ((5000.0, 5.0),),
+    "staged, 2 s after 400 s (the former default)": DEFAULT_STEPS[:-1] + ((5000.0, 2.0),),
 }
+# the reference: the former default stages, every step 4 × finer
+REFERENCE = ((4.0, 1.0 / 128.0), (40.0, 1.0 / 16.0), (400.0, 0.25), (5000.0, 0.5))
 TOLERANCES = (1e-2, 3e-3, 1e-3)  # K, local error per step of the adaptive runs
 
 
@@ -62,9 +65,9 @@ def main() -> None:
             heat = solve_heat(graph, area, sampler.cell, cells, steps, "bdf2", OUTPUT_TIMES)
         return heat, time.perf_counter() - t0
 
-    reference, _ = run(tuple((until, dt / 4) for until, dt in DEFAULT_STEPS))
+    reference, _ = run(REFERENCE)
     lines = [f"{packing.n} disks, {len(graph.pairs)} contacts, 5000 s; reference: the "
-             "staged BDF2 steps 4 × finer.", "",
+             "former staged BDF2 steps (2 s after 400 s) 4 × finer.", "",
              "| steps | steps taken | factorizations | wall time (s) | max over disks (K) | "
              "mean over time (K) | A over time (K) | B over time (K) |",
              "|---|---|---|---|---|---|---|---|"]

@@ -73,31 +73,34 @@ def test_the_stored_packing_reruns_to_the_same_answer(small_run):
     assert again["dem"]["mean_temperature_k"] == result["dem"]["mean_temperature_k"]
 
 
-def test_tolerances_give_the_same_answer_in_fewer_steps(small_run):
-    """--tolerance 0.1 K (FVM) and --heat-tolerance 0.01 K (DEM heat) on the stored packing:
-    the errors against the DEM are no larger than with the method's implicit Euler at
-    dt = 1 s (within 0.2 %-points = 0.2 K, twice the tolerance; on this small, fast box
-    Euler's own time error is large, and the controller's answer is closer), the FVM takes
-    a tenth of the steps or fewer, and both say what they did."""
+def test_the_default_controller_matches_the_methods_steps_in_fewer(small_run):
+    """The default FVM stepping (the controller at 0.1 K, docs/benchmarks.md) against the
+    method's implicit Euler at dt = 1 s (``--dt 1``), with ``--heat-tolerance 0.01`` for the
+    DEM heat, on the stored packing: the errors against the DEM are no larger (within
+    0.2 %-points = 0.2 K, twice the tolerance; on this small, fast box Euler's own time error
+    is large, and the controller's answer is closer), the controller takes a tenth of the
+    steps or fewer, and both say what they did."""
     result, _, packing = small_run
-    out = _run("validate", "--packing", str(packing), "--tolerance", "0.1",
+    out = _run("validate", "--packing", str(packing), "--dt", "1",
                "--heat-tolerance", "0.01", "--json")
     assert out.returncode == 0, out.stderr[-3000:]
-    adaptive = json.loads(out.stdout)
+    fixed = json.loads(out.stdout)
     for run in ("without_ml", "with_ml"):
-        fvm = adaptive["fvm"][run]
-        assert fvm["scheme"] == "adaptive, 0.1 K"
-        assert fvm["stepping"]["steps"] * 10 <= result["fvm"][run]["stepping"]["steps"]
+        fvm = result["fvm"][run]
+        assert fvm["scheme"] == "adaptive, 0.1 K" and fixed["fvm"][run]["scheme"] == "euler"
+        assert fvm["stepping"]["steps"] * 10 <= fixed["fvm"][run]["stepping"]["steps"] == 5000
         assert fvm["coupling"]["queries"] >= 1 and fvm["solver"]["factorizations"] >= 1
         for key in ("A", "B", "mean"):
-            assert adaptive["errors_percent"][run][key] <= \
-                result["errors_percent"][run][key] + 0.2
-    assert adaptive["dem"]["scheme"] == "adaptive, 0.01 K"
-    assert adaptive["dem"]["stepping"]["steps"] > 0
+            assert result["errors_percent"][run][key] <= \
+                fixed["errors_percent"][run][key] + 0.2
+    assert fixed["dem"]["scheme"] == "adaptive, 0.01 K"
+    assert fixed["dem"]["stepping"]["steps"] > 0
 
 
 @pytest.mark.parametrize("args, expect", [
     (("--tolerance", "0"), "--tolerance"),
+    (("--dt", "3"), "--dt"),
+    (("--dt", "1", "--tolerance", "0.1"), "not allowed with"),
     (("--heat-tolerance", "-1"), "--heat-tolerance"),
     (("--particles", "100"), "need --regenerate"),
     (("--regenerate", "--particles", "5"), "--particles"),

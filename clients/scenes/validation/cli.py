@@ -6,6 +6,9 @@ import argparse
 import time
 from pathlib import Path
 
+RECOMMENDED_FVM_TOLERANCE = 0.1  # K: the FVM's local error per step by default (the front of
+# docs/benchmarks.md: the same errors against the DEM as the method's dt = 1 s, 39× fewer steps)
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from grainheat.services.cli_common import add_json_flag
@@ -32,9 +35,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wall-speed", type=float, default=None,
                    help="with --regenerate: wall speed after the fast approach, m/s "
                         "(default 0.02)")
-    p.add_argument("--tolerance", type=float, default=None, metavar="K",
-                   help="error-controlled FVM steps with this local error per step (default: "
-                        "the method's implicit Euler at dt = 1 s)")
+    steps = p.add_mutually_exclusive_group()
+    steps.add_argument("--tolerance", type=float, default=None, metavar="K",
+                       help="error-controlled FVM steps with this local error per step "
+                            f"(default {RECOMMENDED_FVM_TOLERANCE:g} K, the cheapest setting "
+                            "on the front of docs/benchmarks.md that matches dt = 1 s)")
+    steps.add_argument("--dt", type=float, default=None, metavar="S",
+                       help="fixed implicit Euler steps of S s instead (the method's: --dt 1)")
     p.add_argument("--heat-tolerance", type=float, default=None, metavar="K",
                    help="error-controlled DEM heat on the frozen network (default: the staged "
                         "BDF2 steps)")
@@ -142,9 +149,14 @@ def cmd_validate(args: argparse.Namespace) -> dict:
             if value is not None and not 0 < value <= 10.0:
                 raise ParameterError(f"{flag}: a local error per step in (0, 10] K "
                                      f"(got {value})")
+        if args.dt is not None and not (0 < args.dt <= 100.0 and
+                                        (5000.0 / args.dt) == round(5000.0 / args.dt)):
+            raise ParameterError(f"--dt: a step in (0, 100] s that divides the 5000 s "
+                                 f"(got {args.dt})")
+        stepping = ({"fvm_dt": args.dt} if args.dt is not None else
+                    {"fvm_tolerance": args.tolerance or RECOMMENDED_FVM_TOLERANCE})
         settings = ValidationSettings(resolution_check=args.out is not None,
-                                      fvm_tolerance=args.tolerance,
-                                      heat_tolerance=args.heat_tolerance)
+                                      heat_tolerance=args.heat_tolerance, **stepping)
         result = run_validation(packing, Path(model), settings, progress=bar.heat,
                                 db=args.db or default_db_path())
     finally:

@@ -88,10 +88,13 @@ def active_disks(graph: ConductanceGraph) -> np.ndarray:
     return active
 
 
-DEFAULT_STEPS = ((4.0, 1.0 / 32.0), (40.0, 0.25), (400.0, 1.0), (5000.0, 2.0))
+DEFAULT_STEPS = ((4.0, 1.0 / 32.0), (40.0, 0.25), (400.0, 1.0), (5000.0, 5.0))
 """(until t (s), dt (s)) stages of the DEM heat run: fine steps while the front is within
-the first disk layers (the sudden 100 K at the bottom makes the start singular), 2 s once the
-field is smooth. BDF2 restarts with one implicit Euler step at each stage."""
+the first disk layers (the sudden 100 K at the bottom makes the start singular), 5 s once the
+field is smooth. BDF2 restarts with one implicit Euler step at each stage. Against the
+explicit pipe model over the whole 5000 s these stages are within 0.011 % of 100 K at A, B
+and the mean, as the former 2 s after 400 s were, in 40 % of the time (docs/benchmarks.md,
+the DEM reference's front)."""
 
 
 def _averages(graph: ConductanceGraph, weight: np.ndarray, cell_of_disk: np.ndarray, cells):

@@ -346,8 +346,8 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
         "BDF2 uniform 5 s": ("bdf2", ((horizon, 5.0),)),
         "Euler staged": ("euler", staged),
         **({} if quick else {"BDF2 uniform 1 s": ("bdf2", ((horizon, 1.0),)),
-                             "BDF2 staged, 5 s after 400 s":
-                                 ("bdf2", DEFAULT_STEPS[:-1] + ((5000.0, 5.0),))}),
+                             "BDF2 staged, 2 s after 400 s (the former default)":
+                                 ("bdf2", DEFAULT_STEPS[:-1] + ((5000.0, 2.0),))}),
         **{f"adaptive {tol:g} K": tol for tol in ((1e-2,) if quick else (1e-2, 3e-3, 1e-3))}}
     rows = []
     snaps = (horizon,)
@@ -396,12 +396,16 @@ def run_pareto(quick: bool = False, progress=None, rve: bool | None = None) -> d
     stages["dem"] = _dem_stage(packing, quick, progress)
     whole = summarize(points, "total_s")
     online = summarize(points, "online_s")
+    surrogate_only = summarize([p for p in points if p["k_source"] != "direct"], "total_s")
     return {"points": points, "refused": refused, "front": whole["front"],
             "cost": "total_s",
             "cheapest_within_1_percent": whole["cheapest_within_1_percent"],
             "cheapest_within_2_percent": whole["cheapest_within_2_percent"],
             "online": {key: online[key] for key in
                        ("front", "cheapest_within_1_percent", "cheapest_within_2_percent")},
+            "with_a_surrogate": {key: surrogate_only[key] for key in
+                                 ("front", "cheapest_within_1_percent",
+                                  "cheapest_within_2_percent")},
             "stages": stages, "campaigns": campaigns,
             "dem_reference": "the shipped packing's frozen network, staged BDF2 (the "
                              "validation scene's default)",

@@ -240,11 +240,34 @@ def _table(rows: list[list[str]]) -> str:
     return head + "".join("| " + " | ".join(r) + " |\n" for r in rows[1:])
 
 
-def _resolution_text(res: dict | None) -> str:
+def fvm_stepping(r: dict) -> str:
+    """How the FVM stepped: "implicit Euler dt = 1 s (5000 steps)" or the controller's."""
+    run = r["fvm"]["without_ml"]
+    steps = run["stepping"]["steps"]
+    if run["scheme"].startswith("adaptive"):
+        tol = run["scheme"].split(",", 1)[1].strip()
+        return (f"error-controlled implicit Euler (extrapolated, local error ≤ {tol} per "
+                f"step, {steps} steps)")
+    name = {"euler": "implicit Euler", "bdf2": "BDF2"}.get(run["scheme"], run["scheme"])
+    return f"{name} dt = {r['grid']['dt_s']:g} s ({steps} steps)"
+
+
+def _compared_times(r: dict) -> str:
+    """Which times the errors compare, in words."""
+    steps = ", ".join(f"every {s['dt_s']:g} s to {s['until_s']:g} s" for s in r["dem"]["steps"])
+    steps = f" ({steps})" if steps else ""
+    if r["fvm"]["without_ml"]["scheme"].startswith("adaptive"):
+        return (f"every step of the DEM heat{steps}, the FVM interpolated linearly between its "
+                "own steps")
+    return f"every step of the DEM heat{steps} that is an FVM step"
+
+
+def _resolution_text(res: dict | None, r: dict) -> str:
     if not res:
         return ""
-    return (f"The same FVM (direct K) on {res['grid']} cells with dt = {res['dt_s']:g} s: "
-            f"{res['mean_all']:.2f} % for the mean over all times (80 × 16, dt = 1 s: "
+    return (f"The same FVM (direct K) on {res['grid']} cells with implicit Euler dt = "
+            f"{res['dt_s']:g} s: {res['mean_all']:.2f} % for the mean over all times "
+            f"({r['grid']['nx']} × {r['grid']['ny']}, {fvm_stepping(r)}: "
             f"{res['base_mean_all']:.2f} %), its largest difference now at t = "
             f"{res['at_time_s']:g} s, no longer at the start.")
 
@@ -314,11 +337,11 @@ def markdown(r: dict, figs: dict) -> str:
               ["sub-region homogenization (Eq. 12, 17)", f"{wall['subregions']:.3f}"],
               [f"DEM heat, frozen network, {dem['scheme']}, {steps_text}, 5000 s",
                f"{wall['dem_heat']:.2f}"],
-              ["FVM without ML (whole run: set-up, factorization, 5000 steps)",
+              [f"FVM without ML (whole run: set-up, factorizations, {fvm_stepping(r)})",
                f"{wall['fvm_without_ml']:.2f}"],
               ["FVM with ML (the same, K from the service over HTTP)",
                f"{wall['fvm_with_ml']:.2f}"],
-              ["FVM time stepping alone (5000 steps)", f"{fvm_steps:.3f}"],
+              ["FVM time stepping alone", f"{fvm_steps:.3f}"],
               ["service start-up", f"{wall['service_start']:.2f}"],
               [f"explicit coupled DEM, timed over {co['steps_timed']} steps of "
                f"{co['time_step_s']:.3g} s, extrapolated to 5000 s",
@@ -396,8 +419,8 @@ singular start, when the bottom jumps to 100 K); energy balance residual
 contact are left out of the mean. Check against the explicit pipe model of the coupled DEM over
 {ex['window_s']:g} s ({ex['explicit_steps']} forward-Euler steps of {ex['explicit_dt_s']:.3g} s):
 largest difference over the disks {ex['max_abs_difference_k']:.4f} K, mean
-{ex['mean_abs_difference_k']:.4f} K. FVM: 80 × 16 cells, implicit Euler dt = 1 s,
-ρc_p = ρs cps (1 − η) per sub-region.
+{ex['mean_abs_difference_k']:.4f} K. FVM: {r['grid']['nx']} × {r['grid']['ny']} cells,
+{fvm_stepping(r)}, ρc_p = ρs cps (1 − η) per sub-region.
 
 Probes: A = {r['probes_m']['A']} m, B = {r['probes_m']['B']} m. Each reads the window of
 3 × 3 FVM cells centred on the cell that holds the point, in both models: the DEM value is the
@@ -417,8 +440,7 @@ cells with the disks in them.
 
 ## Errors
 
-Max over time of |T_FVM − T_DEM| / 100 K, over every time both runs have (every second to
-400 s, every 2 s after):
+Max over time of |T_FVM − T_DEM| / 100 K, over {_compared_times(r)}:
 
 {_table(errors)}
 
@@ -433,7 +455,7 @@ cannot resolve the sudden 100 K at the bottom whatever its K:
 Why, with the evidence:
 
 - **The mean in the first seconds** is set by the FVM's resolution, not by K: at t = 1–4 s the
-  heat has entered less than one cell. {_resolution_text(res)}
+  heat has entered less than one cell. {_resolution_text(res, r)}
 - **The continuum with Eq. 17's K conducts slightly more than the disks do.** Eq. 17 assumes
   every disk follows the mean temperature gradient (an upper, Voigt-type bound); the network
   relaxes. A steady check on the whole box, 1 K across it: {_steady_text(res)} This is

@@ -3,8 +3,9 @@ frozen network, the FVM without ML (direct K) and with ML (K from the real servi
 comparison.
 
 Error measures (docs/method.md §6): for the mean temperature and the probes A and B,
-``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over every time both runs have (the DEM's steps
-that are FVM steps: every second up to 400 s, every 2 s after); also over t ≥
+``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over the DEM's steps (with fixed FVM steps,
+those that are FVM steps; with the FVM's controller, all, the FVM interpolated linearly
+between its own steps); also over t ≥
 ``resolved_after`` only, the time by which heat has diffused across one FVM cell (before it the
 FVM cannot resolve the sudden 100 K at the bottom, whatever its K). Along the four profiles:
 the RMS difference over the profile's cells, at each output time.
@@ -337,8 +338,8 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
     resolution: dict[str, Any] | None = None
     if settings.resolution_check:
-        fine = replace(settings, nx=2 * nx, ny=2 * ny,
-                       fvm_dt=settings.fvm_dt / 4)
+        fine = replace(settings, nx=2 * nx, ny=2 * ny, fvm_dt=settings.fvm_dt / 4,
+                       fvm_tolerance=None)  # fixed steps: indexed by step below
         t0 = time.perf_counter()
         arrays = run_scene(fvm_scene(packing, maps, fine, probes, direct), BASE_SCENE.parent,
                            keep_arrays=True)["arrays"]
