@@ -577,7 +577,13 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     probe_series = {name: probe_table[:, c] for c, name in enumerate(probes)}
     bounded = maximum_principle(scene, diagonal, [probe_table, mean_series,
                                                   solver.temperature, *snapshots.values()])
-    if bounded.get("held") is False:
+    if bounded.get("held") is False and adaptive:
+        # the controller's answer (Richardson-extrapolated Euler) is not monotone: an
+        # excursion within its local error tolerance is that error, not a failure
+        lo, hi = bounded["bounds_k"]
+        excursion = max(lo - bounded["min_k"], bounded["max_k"] - hi)
+        bounded["within_tolerance"] = bool(excursion <= scene.time.tolerance)
+    if bounded.get("held") is False and not bounded.get("within_tolerance"):
         solver.stats.warnings.append(
             f"the discrete maximum principle failed: temperatures reach "
             f"[{bounded['min_k']:.6g}, {bounded['max_k']:.6g}] K outside the bounds "

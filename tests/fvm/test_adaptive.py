@@ -110,3 +110,21 @@ def test_a_command_imports_only_what_it_uses():
     run = _imported("fvm", "run", str(SCENES / "baseline_isotropic.toml"), "--json")
     names = {line.split("|")[-1].strip() for line in run.splitlines()}
     assert not {"numba", "fastapi", "onnxruntime", "h5py", "torch", "tqdm"} & names
+
+
+def test_the_controllers_overshoot_is_within_its_tolerance_and_not_a_warning():
+    """Richardson-extrapolated Euler is not monotone: heating a thin box to its steady state
+    it overshoots 100 K by about 1e-4 K. The maximum-principle check reports the excursion
+    (held false) and that it lies within the tolerance, so no warning is raised; the same
+    run with implicit Euler holds the bounds to round-off."""
+    data = tomllib.loads((SCENES / "baseline_isotropic.toml").read_text())
+    data.update(domain={"lx": 0.44, "ly": 0.087}, grid={"nx": 10, "ny": 2}, probes=[],
+                profiles=[])
+    data["time"] = {"dt": 1.0, "end": 5000.0, "tolerance": 0.1, "steady_stop": False}
+    r = run_scene(Scene.model_validate(data), SCENES)
+    mp = r["maximum_principle"]
+    assert not mp["held"] and 100.0 < mp["max_k"] <= 100.0 + 0.1 and mp["within_tolerance"]
+    assert not any("maximum principle" in w for w in r["solver"]["warnings"])
+    data["time"] = {"dt": 1.0, "end": 5000.0}
+    euler = run_scene(Scene.model_validate(data), SCENES)["maximum_principle"]
+    assert euler["held"] and "within_tolerance" not in euler

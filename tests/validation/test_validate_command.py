@@ -39,9 +39,10 @@ def test_json_has_the_contract_keys_and_shapes(small_run):
         assert set(block["mean_temperature_k"]) >= times
         assert set(block["probes_k"]["A"]) >= times and set(block["probes_k"]["B"]) >= times
         assert block["wall_time_s"] > 0
-        # heated from below at 100 K from 0 K: bounded, and rising
+        # heated from below at 100 K from 0 K: bounded, and rising; the FVM's controller
+        # (0.1 K per step, not monotone) may pass 100 K by its error, about 1e-5 K here
         series = [block["mean_temperature_k"][t] for t in ("500", "1000", "2000", "5000")]
-        assert 0 < series[0] <= series[-1] <= 100 + 1e-6
+        assert 0 < series[0] <= series[-1] <= 100 + (1e-6 if block is result["dem"] else 0.1)
     for run in ("without_ml", "with_ml"):
         assert set(result["errors_percent"][run]) >= {"A", "B", "mean"}
         assert all(np.isfinite(result["errors_percent"][run][k]) for k in ("A", "B", "mean"))
@@ -75,16 +76,17 @@ def test_the_stored_packing_reruns_to_the_same_answer(small_run):
 
 def test_the_default_controller_matches_the_methods_steps_in_fewer(small_run):
     """The default FVM stepping (the controller at 0.1 K, docs/benchmarks.md) against the
-    method's implicit Euler at dt = 1 s (``--dt 1``), with ``--heat-tolerance 0.01`` for the
-    DEM heat, on the stored packing: the errors against the DEM are no larger (within
-    0.2 %-points = 0.2 K, twice the tolerance; on this small, fast box Euler's own time error
-    is large, and the controller's answer is closer), the controller takes a tenth of the
-    steps or fewer, and both say what they did."""
+    method's implicit Euler at dt = 1 s (``--dt 1``) on the stored packing, the same DEM
+    reference: the errors against the DEM are no larger (within 0.2 %-points = 0.2 K, twice
+    the tolerance; on this small box Euler's own time error is large, and the controller's
+    answer is closer), and the controller takes a tenth of the steps or fewer."""
     result, _, packing = small_run
-    out = _run("validate", "--packing", str(packing), "--dt", "1",
-               "--heat-tolerance", "0.01", "--json")
+    out = _run("validate", "--packing", str(packing), "--dt", "1", "--json")
     assert out.returncode == 0, out.stderr[-3000:]
     fixed = json.loads(out.stdout)
+    assert fixed["dem"] == result["dem"] | {"wall_time_s": fixed["dem"]["wall_time_s"],
+                                            "coupled_dem": fixed["dem"]["coupled_dem"],
+                                            "explicit_check": fixed["dem"]["explicit_check"]}
     for run in ("without_ml", "with_ml"):
         fvm = result["fvm"][run]
         assert fvm["scheme"] == "adaptive, 0.1 K" and fixed["fvm"][run]["scheme"] == "euler"
@@ -93,8 +95,19 @@ def test_the_default_controller_matches_the_methods_steps_in_fewer(small_run):
         for key in ("A", "B", "mean"):
             assert result["errors_percent"][run][key] <= \
                 fixed["errors_percent"][run][key] + 0.2
-    assert fixed["dem"]["scheme"] == "adaptive, 0.01 K"
-    assert fixed["dem"]["stepping"]["steps"] > 0
+
+
+def test_the_dem_heat_tolerance_says_what_it_did(small_run):
+    """``--heat-tolerance 0.01``: the DEM heat runs error-controlled, reports its steps, and
+    its answer at the output times is within 0.05 K of the staged BDF2 reference's."""
+    result, _, packing = small_run
+    out = _run("validate", "--packing", str(packing), "--heat-tolerance", "0.01", "--json")
+    assert out.returncode == 0, out.stderr[-3000:]
+    adaptive = json.loads(out.stdout)
+    assert adaptive["dem"]["scheme"] == "adaptive, 0.01 K"
+    assert adaptive["dem"]["stepping"]["steps"] > 0
+    for t, value in result["dem"]["mean_temperature_k"].items():
+        assert adaptive["dem"]["mean_temperature_k"][t] == pytest.approx(value, abs=0.05)
 
 
 @pytest.mark.parametrize("args, expect", [

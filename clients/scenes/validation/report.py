@@ -165,8 +165,8 @@ def figure_time(path: Path, dem_times, dem_series, runs, errors) -> Path:
             arr = run["arrays"]
             series = arr["mean"] if key == "mean" else arr["probes"][key]
             ax.plot(arr["times"], series, lw=1.3, label=RUN_LABELS[name], **RUN_STYLES[name])
-            diff = 100 * (run["arrays"]["sampled"][key] - dem_series[key]) / TEMPERATURE_SCALE
-            axes[1, col].plot(dem_times, diff, lw=1.1,
+            diff = 100 * (arr["sampled"][key] - arr["dem_sampled"][key]) / TEMPERATURE_SCALE
+            axes[1, col].plot(arr["compared_times"], diff, lw=1.1,
                               label=f"{RUN_LABELS[name]}: max {errors[name][key]:.2f} %",
                               **RUN_STYLES[name])
         ax.set_title("mean temperature" if key == "mean" else f"probe {key}", fontsize=9)
@@ -256,9 +256,9 @@ def _compared_times(r: dict) -> str:
     """Which times the errors compare, in words."""
     steps = ", ".join(f"every {s['dt_s']:g} s to {s['until_s']:g} s" for s in r["dem"]["steps"])
     steps = f" ({steps})" if steps else ""
-    if r["fvm"]["without_ml"]["scheme"].startswith("adaptive"):
-        return (f"every step of the DEM heat{steps}, the FVM interpolated linearly between its "
-                "own steps")
+    if r["fvm"]["without_ml"]["scheme"].startswith("adaptive") or not steps:
+        return (f"every step of the FVM, the DEM heat{steps} interpolated linearly to "
+                "them")
     return f"every step of the DEM heat{steps} that is an FVM step"
 
 

@@ -3,9 +3,9 @@ frozen network, the FVM without ML (direct K) and with ML (K from the real servi
 comparison.
 
 Error measures (docs/method.md §6): for the mean temperature and the probes A and B,
-``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %, over the DEM's steps (with fixed FVM steps,
-those that are FVM steps; with the FVM's controller, all, the FVM interpolated linearly
-between its own steps); also over t ≥
+``max_t |T_FVM(t) − T_DEM(t)| / 100 K`` in %: with fixed steps in both over the DEM's steps
+that are FVM steps; with the FVM's controller or the DEM's over the FVM's own step times, the
+DEM interpolated linearly to them; also over t ≥
 ``resolved_after`` only, the time by which heat has diffused across one FVM cell (before it the
 FVM cannot resolve the sudden 100 K at the bottom, whatever its K). Along the four profiles:
 the RMS difference over the profile's cells, at each output time.
@@ -229,26 +229,32 @@ def compare(packing: Packing, reference: DemReference, run: dict,
     settings = settings or reference.settings
     heat, probes, windows, grid = (reference.heat, reference.probes, reference.windows,
                                    reference.grid)
-    adaptive = settings.fvm_tolerance is not None  # then the FVM is interpolated in time
-    step_of = heat.times / settings.fvm_dt
-    common = np.ones(heat.times.size, bool) if adaptive else \
-        np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM times that are FVM steps
-    dem_times = heat.times[common]
-    late = dem_times >= resolved_after(packing, reference)
-    dem_series = {"mean": heat.mean[common], **{name: heat.cells[common, c]
-                                                for c, name in enumerate(probes)}}
     arrays = run["arrays"]
     arrays["probes"] = {p: np.mean([arrays["probes"][f"{p}#{k}"] for k in
                                     range(len(windows[c]))], axis=0)
                         for c, p in enumerate(probes)}
+    dem_all = {"mean": heat.mean, **{name: heat.cells[:, c] for c, name in enumerate(probes)}}
+    if settings.fvm_tolerance is not None or settings.heat_tolerance is not None:
+        # the FVM's own step times, the DEM interpolated linearly to them: between its steps
+        # the FVM has no answer of its own, and an adaptive DEM's steps are rarely FVM steps
+        times = np.asarray(arrays["times"])
+        dem_series = {key: np.interp(times, heat.times, v) for key, v in dem_all.items()}
+        fvm_series = {"mean": np.asarray(arrays["mean"]),
+                      **{p: np.asarray(arrays["probes"][p]) for p in probes}}
+    else:  # the DEM's times that are FVM steps
+        step_of = heat.times / settings.fvm_dt
+        common = np.abs(step_of - np.rint(step_of)) < 1e-9
+        times = heat.times[common]
+        index = np.rint(times / settings.fvm_dt).astype(int)
+        dem_series = {key: v[common] for key, v in dem_all.items()}
+        fvm_series = {"mean": arrays["mean"][index],
+                      **{p: arrays["probes"][p][index] for p in probes}}
+    dem_times = times
+    late = dem_times >= resolved_after(packing, reference)
 
-    def at(series, times):
-        if adaptive:  # the FVM's own step times differ from the DEM's
-            return np.interp(times, arrays["times"], series)
-        return series[np.rint(np.asarray(times) / settings.fvm_dt).astype(int)]
+    def at(series, t):
+        return np.interp(t, arrays["times"], series)
 
-    fvm_series = {"mean": at(arrays["mean"], dem_times),
-                  **{p: at(arrays["probes"][p], dem_times) for p in probes}}
     diffs = {key: 100.0 * np.abs(fvm_series[key] - dem_series[key]) / TEMPERATURE_SCALE
              for key in ("A", "B", "mean")}
     errors: dict[str, Any] = {key: float(d.max()) for key, d in diffs.items()}
@@ -258,6 +264,8 @@ def compare(packing: Packing, reference: DemReference, run: dict,
     profiles = profile_cells(grid, probes, packing.spec.height)
     arrays["fields"] = fields
     arrays["sampled"] = fvm_series
+    arrays["compared_times"] = dem_times
+    arrays["dem_sampled"] = dem_series
     return {"errors": errors,
             "errors_resolved": {key: float(d[late].max()) for key, d in diffs.items()},
             "profile_rms_k": {
@@ -332,8 +340,10 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
-    dem_times, dem_series, late = c["times"], c["series"], c["late"]
     dem_fields, profiles = c["dem_fields"], c["profiles"]
+    dem_times = heat.times  # every DEM step, for the report's curves
+    dem_series = {"mean": heat.mean, **{name: heat.cells[:, c]
+                                        for c, name in enumerate(probes)}}
     after = resolved_after(packing, reference)
     dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
     resolution: dict[str, Any] | None = None
@@ -343,14 +353,15 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         t0 = time.perf_counter()
         arrays = run_scene(fvm_scene(packing, maps, fine, probes, direct), BASE_SCENE.parent,
                            keep_arrays=True)["arrays"]
-        d = 100.0 * np.abs(arrays["mean"][np.rint(dem_times / fine.fvm_dt).astype(int)]
-                           - dem_series["mean"]) / TEMPERATURE_SCALE
+        step_of = heat.times / fine.fvm_dt
+        common = np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM steps that are fine steps
+        signed = (arrays["mean"][np.rint(step_of[common]).astype(int)] - heat.mean[common])
+        d = 100.0 * np.abs(signed) / TEMPERATURE_SCALE
+        late = heat.times[common] >= after
         resolution = {"grid": f"{fine.nx} × {fine.ny}", "dt_s": fine.fvm_dt,
                       "mean_all": float(d.max()), "mean_resolved": float(d[late].max()),
-                      "at_time_s": float(dem_times[np.argmax(d)]),
-                      "signed_at_max": float(
-                          (arrays["mean"][np.rint(dem_times / fine.fvm_dt).astype(int)]
-                           - dem_series["mean"])[np.argmax(d)]),
+                      "at_time_s": float(heat.times[common][np.argmax(d)]),
+                      "signed_at_max": float(signed[np.argmax(d)]),
                       "after_s": after, "base_mean_all": errors["without_ml"]["mean"],
                       "steady": steady_check(packing, maps, grid),
                       "wall_time_s": time.perf_counter() - t0}
