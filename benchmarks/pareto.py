@@ -233,7 +233,11 @@ def document(result: dict) -> str:
         f"The explicit pipe model of the coupled DEM (forward Euler at half its stable step, "
         f"{ex['explicit_steps']} steps, {ex['wall_time_s']:.0f} s) over {dem['horizon_s']:g} s, "
         f"sampled at {ex['samples']} times; each frozen-network setting is interpolated to "
-        "them. Errors in % of 100 K (so in K) at A, B and for the mean.", "", *rows, ""]
+        "them. Errors in % of 100 K (so in K) at A, B and for the mean. The explicit model "
+        "is the source's DEM heat, not an exact answer: forward Euler is first order, and "
+        "near the singular start its own error on single disks reaches tenths of a kelvin "
+        "(`tests/validation/test_heat_and_sampling.py`), so differences of 0.01 K are at "
+        "the level of both models' step errors.", "", *rows, ""]
     return "\n".join(lines)
 
 
@@ -242,8 +246,14 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--write", action="store_true")
     parser.add_argument("--json", type=Path, help="also save the whole answer there")
+    parser.add_argument("--from-json", type=Path,
+                        help="write the section and figures from a saved answer, no runs")
     args = parser.parse_args()
-    result = run_pareto(quick=args.quick, progress=lambda label: print(label, flush=True))
+    if args.from_json:
+        result = json.loads(args.from_json.read_text())
+    else:
+        result = run_pareto(quick=args.quick,
+                            progress=lambda label: print(label, flush=True))
     if args.json:
         args.json.write_text(json.dumps(result, indent=1, default=float))
     print(json.dumps({k: result[k] for k in ("cheapest_within_1_percent",

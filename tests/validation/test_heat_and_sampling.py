@@ -7,6 +7,7 @@ from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.scenes.validation.heat import (
     active_disks,
     explicit_check,
+    explicit_series,
     heated_graph,
     solve_heat,
 )
@@ -68,6 +69,26 @@ def test_frozen_network_agrees_with_the_explicit_pipe_model(packing, graph):
     check = explicit_check(packing, packing.spec.material, graph, heat.snapshots[20.0], 20.0)
     assert check["max_abs_difference_k"] < 0.05
     assert check["mean_temperature_k"] > 10.0  # the window is long enough to heat the box
+
+
+def test_the_explicit_series_agrees_with_the_frozen_network_at_every_sample(packing, graph):
+    """``explicit_series`` (the DEM stage of ``bench pareto``) at 5, 10, 20 s against the
+    frozen network: forward Euler's first-order error, made at the singular start, decays as
+    the field smooths (0.1 K on single disks at 5 s), so the differences shrink from sample to
+    sample and end within the 0.05 K of the test above; its last sample is the one-window
+    ``explicit_check``'s temperatures (splitting the run at the samples changes the steps
+    only by rounding)."""
+    times = [5.0, 10.0, 20.0]
+    heat = _solve(packing, graph, ((20.0, 0.01),), snapshots=tuple(times))
+    states, run = explicit_series(packing, packing.spec.material, graph, times)
+    assert states.shape == (3, packing.n) and run["explicit_steps"] > 100
+    gaps = [np.abs(state - heat.snapshots[t]).max() for t, state in zip(times, states)]
+    assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 0.05
+    assert np.all(states[1].mean() > states[0].mean())  # heating, not a copy
+    one = explicit_check(packing, packing.spec.material, graph, states[-1], 20.0)
+    assert one["max_abs_difference_k"] < 1e-3  # the same model; steps differ by rounding
+    with pytest.raises(ValueError, match="increase"):
+        explicit_series(packing, packing.spec.material, graph, [5.0, 2.0])
 
 
 def test_a_disk_touching_only_the_heated_wall_is_active_and_a_rattler_is_not():
