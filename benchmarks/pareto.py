@@ -41,6 +41,9 @@ def _panel(ax, points, front, cost, title, xlabel):
     for bound in (1.0, 2.0):
         ax.axhline(bound, color="grey", ls=":", lw=0.8)
     ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels overlap on short ranges
     ax.set_xlabel(xlabel)
     ax.set_ylabel("worst of A, B, mean (%)")
     ax.set_title(title, fontsize=10)
@@ -79,6 +82,10 @@ def figures(result: dict) -> None:
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     _panel(ax, result["points"], result["front"], "total_s",
            "validation scene: the whole pipeline", "offline (RVEs + fit) + online (s)")
+    surrogate = result["with_a_surrogate"]["front"]
+    ax.step([p["total_s"] for p in surrogate], [p["error_max"] for p in surrogate],
+            where="post", color="k", ls="--", lw=1, label="front with a surrogate")
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(FIGURES / "pareto_pipeline.png", dpi=110)
     plt.close(fig)
@@ -160,7 +167,7 @@ def _rve_reading(result: dict) -> list[str]:
     out.append(f"- with the 20-RVE databases' own ANN the worse of A and B ranges over "
                f"{min(spread):.2f}–{max(spread):.2f} %{worst_shipped};")
     out.append("- within 1 % at A, B and the mean with their ANN or quadratic: "
-               + (", ".join(within) if within else "none") + ";")
+               + ("; ".join(within) if within else "none") + ";")
     camp = result["campaigns"]
 
     def mean_of(protocol, key):
