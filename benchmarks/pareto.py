@@ -178,11 +178,27 @@ def _rve_reading(result: dict) -> list[str]:
         return float(np.mean([c["rve_seconds"] / c["rves"] for c in rows]))
 
     out.append(f"- per RVE the fast approach costs {mean_of('fast', 's'):.1f} s against "
-               f"{mean_of('method', 's'):.1f} s at the method's speed (means over the three "
-               f"sizes), with a mean validation R² of {mean_of('fast', 'r2'):.3f} against "
-               f"{mean_of('method', 'r2'):.3f}; a 20-RVE database's own sampling error (not "
-               "measured here: one seed per size and protocol) is as large as the differences "
-               "between the databases, so this front ranks them only roughly.")
+               f"{mean_of('method', 's'):.1f} s at the method's speed (means over the "
+               f"campaigns), with a mean validation R² of {mean_of('fast', 'r2'):.3f} against "
+               f"{mean_of('method', 'r2'):.3f};")
+    by_name = {(p["database"], p["k_source"]): p for p in pts}
+    gaps = []
+    for c in camp:
+        if c.get("first_seed", 1000) == 1000:
+            continue
+        base = c["database"].split(", seeds from")[0]
+        for source in ("ann", "quadratic"):
+            a, b = by_name.get((base, source)), by_name.get((c["database"], source))
+            if a and b:
+                gaps.append((base, source, max(abs(a[k] - b[k]) for k in
+                                                ("error_a", "error_b", "error_mean"))))
+    if gaps:
+        worst = max(g for *_, g in gaps)
+        out.append("- the same size and protocol with other seeds (20 other RVEs) moves the "
+                   f"errors by up to {worst:.2f} %-points ("
+                   + "; ".join(f"{b}, {s}: {g:.2f}" for b, s, g in gaps)
+                   + "): that is a 20-RVE database's own sampling error, and differences "
+                   "between databases below it say nothing about size or protocol.")
     return out
 
 
@@ -224,7 +240,8 @@ def document(result: dict) -> str:
             f"({', '.join(f'{e:g}' for e in RVE_POROSITIES)}) × {RVE_RATIOS} wall-speed "
             "ratios (1 to 0) = 20 RVEs, with the method's wall speed all the way or the fast "
             "approach; its own ANN (same training job as the shipped one) and quadratic; the "
-            "FVM is the method's (80 × 16, Euler dt = 1 s).", "", *camp, "",
+            "FVM is the method's (80 × 16, Euler dt = 1 s). The 500-disk campaigns run twice, "
+            "with seeds from 1000 and from 5000.", "", *camp, "",
             *_table(stages["rve"]["points"], stages["rve"]["front"], "total_s"), ""]
     dem = stages["dem"]
     rows = ["| frozen-network steps | A (%) | B (%) | mean (%) | max over disks at the end (K) "

@@ -19,7 +19,8 @@ Stages (``stages`` in the answer; ``points`` holds them all):
 - ``surrogate``: K direct, from the ANN, the Delaunay piecewise-linear interpolant and the
   quadratic polynomial of the shipped database;
 - ``rve`` (not with ``quick``): a small campaign per RVE size and protocol (the method's wall
-  speed all the way, or the fast approach), each database's ANN and quadratic;
+  speed all the way, or the fast approach), each database's ANN and quadratic; the 500-disk
+  campaigns again with other seeds, which measures a database's own sampling error;
 - ``dem`` (its own table, not in ``points``): the DEM reference's frozen-network steps and
   tolerances against the explicit pipe model of the coupled DEM (over the first 100 s with
   ``quick``, the whole 5000 s otherwise).
@@ -54,6 +55,9 @@ SURROGATE_FVM_FULL: list[Setting] = [*SURROGATE_FVM_QUICK,
 SURROGATES = ("direct", "ann", "delaunay", "quadratic")
 RVE_SIZES = (200, 500, 1000)
 RVE_PROTOCOLS = ("method", "fast")  # the method's wall speed all the way; the fast approach
+BASE_SEED = 1000  # the first seed of a campaign (the campaigns' default)
+RVE_REPLICATE = 500  # disks: this size's two campaigns are run again with other seeds
+REPLICATE_SEED = 5000  # the replicates' first seed: their 20 RVEs share none with the others
 RVE_POROSITIES = (0.10, 0.12, 0.14, 0.16, 0.18)
 RVE_RATIOS = 4  # wall-speed ratios from 1 to 0: 5 × 4 = 20 RVEs per campaign
 DEM_HORIZON = {True: 100.0, False: 5000.0}  # s, quick or not
@@ -245,53 +249,56 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
     k = packing.spec.material.conductivity
     points, campaigns = [], []
     with tempfile.TemporaryDirectory(prefix="grainheat-pareto-") as tmp:
-        for particles in RVE_SIZES:
-            for protocol in RVE_PROTOCOLS:
-                how = "method speed" if protocol == "method" else "fast approach"
-                name = f"{particles} disks, {how}"
-                folder = Path(tmp) / f"{particles}-{protocol}"
-                folder.mkdir()
-                db = folder / "grainheat.sqlite"
-                campaign = Campaign(
-                    name=f"pareto-{particles}-{protocol}", particles=particles,
-                    porosities=list(RVE_POROSITIES), ratios=Count(count=RVE_RATIOS),
-                    protocol=ProtocolSettings(approach_speed=None) if protocol == "method"
-                    else ProtocolSettings())
-                t0 = time.perf_counter()
-                with Store(db, create=True) as store:
-                    store.enqueue(campaign.specs(), campaign.name)
-                    with make_executor(workers, None) as (executor, where):
-                        run = run_campaign(store, executor, 2, where, slots=workers)
-                    campaign_wall = time.perf_counter() - t0
-                    trained = run_training(store, folder, seed=0)
-                cost = database_cost(db)
-                model = Path(trained["files"]["model"])
-                training_s = float(load_card(model)["training"]["wall_time_s"])
-                baselines = Baselines(db)
-                campaigns.append({"database": name, "particles": particles,
-                                  "protocol": protocol, **cost,
-                                  "failed": run.get("counts", {}).get("failed", 0),
-                                  "campaign_wall_s": campaign_wall,
-                                  "training_s": training_s,
-                                  "validation_r2": trained["metrics"]["validation"]})
-                reference = scorer.reference(settings)
-                proc, url = start_service(model)
-                try:
-                    point = scorer.score(settings, _service_conductivity(url))
-                finally:
-                    stop_service(proc)
-                sources = [("ann", point, training_s)]
-                spec, extra = baselines.conductivity("quadratic", reference.maps, k)
-                sources.append(("quadratic", scorer.score(settings, spec, extra),
-                                baselines.fit_s["quadratic"]))
-                for source, point, fit_s in sources:
-                    point.update(stage="rve", setting=f"80 × 16, Euler dt = 1 s; {name}",
-                                 k_source=source, database=name,
-                                 offline_s=cost["rve_seconds"] + fit_s)
-                    point["total_s"] = point["online_s"] + point["offline_s"]
-                    points.append(point)
-                if progress is not None:
-                    progress(f"rve: {name}")
+        plan = [(n, protocol, BASE_SEED) for n in RVE_SIZES for protocol in RVE_PROTOCOLS]
+        plan += [(RVE_REPLICATE, protocol, REPLICATE_SEED) for protocol in RVE_PROTOCOLS]
+        for particles, protocol, seed in plan:
+            how = "method speed" if protocol == "method" else "fast approach"
+            name = f"{particles} disks, {how}" + ("" if seed == BASE_SEED else
+                                                  f", seeds from {seed}")
+            folder = Path(tmp) / f"{particles}-{protocol}-{seed}"
+            folder.mkdir()
+            db = folder / "grainheat.sqlite"
+            campaign = Campaign(
+                name=f"pareto-{particles}-{protocol}-{seed}", particles=particles,
+                seed=seed, porosities=list(RVE_POROSITIES),
+                ratios=Count(count=RVE_RATIOS),
+                protocol=ProtocolSettings(approach_speed=None) if protocol == "method"
+                else ProtocolSettings())
+            t0 = time.perf_counter()
+            with Store(db, create=True) as store:
+                store.enqueue(campaign.specs(), campaign.name)
+                with make_executor(workers, None) as (executor, where):
+                    run = run_campaign(store, executor, 2, where, slots=workers)
+                campaign_wall = time.perf_counter() - t0
+                trained = run_training(store, folder, seed=0)
+            cost = database_cost(db)
+            model = Path(trained["files"]["model"])
+            training_s = float(load_card(model)["training"]["wall_time_s"])
+            baselines = Baselines(db)
+            campaigns.append({"database": name, "particles": particles,
+                              "protocol": protocol, **cost,
+                              "failed": run.get("counts", {}).get("failed", 0),
+                              "campaign_wall_s": campaign_wall,
+                              "training_s": training_s,
+                              "validation_r2": trained["metrics"]["validation"]})
+            reference = scorer.reference(settings)
+            proc, url = start_service(model)
+            try:
+                point = scorer.score(settings, _service_conductivity(url))
+            finally:
+                stop_service(proc)
+            sources = [("ann", point, training_s)]
+            spec, extra = baselines.conductivity("quadratic", reference.maps, k)
+            sources.append(("quadratic", scorer.score(settings, spec, extra),
+                            baselines.fit_s["quadratic"]))
+            for source, point, fit_s in sources:
+                point.update(stage="rve", setting=f"80 × 16, Euler dt = 1 s; {name}",
+                             k_source=source, database=name,
+                             offline_s=cost["rve_seconds"] + fit_s)
+                point["total_s"] = point["online_s"] + point["offline_s"]
+                points.append(point)
+            if progress is not None:
+                progress(f"rve: {name}")
     return points, campaigns
 
 
