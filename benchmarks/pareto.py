@@ -15,6 +15,7 @@ import numpy as np
 from _tables import replace_section
 
 from grainheat.clients.scenes.validation.pareto import (
+    BASE_SEED,
     RVE_POROSITIES,
     RVE_RATIOS,
     run_pareto,
@@ -184,7 +185,7 @@ def _rve_reading(result: dict) -> list[str]:
     by_name = {(p["database"], p["k_source"]): p for p in pts}
     gaps = []
     for c in camp:
-        if c.get("first_seed", 1000) == 1000:
+        if c["first_seed"] == BASE_SEED:
             continue
         base = c["database"].split(", seeds from")[0]
         for source in ("ann", "quadratic"):
@@ -197,8 +198,9 @@ def _rve_reading(result: dict) -> list[str]:
         out.append("- the same size and protocol with other seeds (20 other RVEs) moves the "
                    f"errors by up to {worst:.2f} %-points ("
                    + "; ".join(f"{b}, {s}: {g:.2f}" for b, s, g in gaps)
-                   + "): that is a 20-RVE database's own sampling error, and differences "
-                   "between databases below it say nothing about size or protocol.")
+                   + "): that is a 20-RVE database's own sampling error, with its ANN "
+                   "fitted to 16 of them, and differences between databases below it say "
+                   "nothing about size or protocol.")
     return out
 
 

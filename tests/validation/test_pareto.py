@@ -55,10 +55,13 @@ def test_quick_pareto_end_to_end():
         assert (p["offline_s"] == 0) == (p["k_source"] == "direct")
     _check_front(r["points"], r["front"], "total_s")
     _check_front(r["points"], r["online"]["front"], "online_s")
+    surrogates = [p for p in r["points"] if p["k_source"] != "direct"]
+    _check_front(surrogates, r["with_a_surrogate"]["front"], "total_s")
     for bound in (1.0, 2.0):
         key = f"cheapest_within_{bound:g}_percent"
         _check_cheapest(r["points"], r[key], bound, "total_s")
         _check_cheapest(r["points"], r["online"][key], bound, "online_s")
+        _check_cheapest(surrogates, r["with_a_surrogate"][key], bound, "total_s")
     for stage in r["stages"].values():
         _check_front(stage["points"], stage["front"], stage["cost"])
     # the DEM reference against the explicit pipe model: the default steps are within

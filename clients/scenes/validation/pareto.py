@@ -276,7 +276,7 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
             training_s = float(load_card(model)["training"]["wall_time_s"])
             baselines = Baselines(db)
             campaigns.append({"database": name, "particles": particles,
-                              "protocol": protocol, **cost,
+                              "protocol": protocol, "first_seed": seed, **cost,
                               "failed": run.get("counts", {}).get("failed", 0),
                               "campaign_wall_s": campaign_wall,
                               "training_s": training_s,

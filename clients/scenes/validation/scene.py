@@ -170,7 +170,7 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     if staged and abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
         raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
                          f"{settings.t_end} s")
-    if settings.heat_tolerance is None:
+    if staged:
         heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
                           settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES),
                           progress)
