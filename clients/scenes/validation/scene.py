@@ -166,11 +166,11 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
                          "centre: the cells are smaller than the disks; use a coarser grid")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
-    staged = settings.heat_tolerance is None
-    if staged and abs(settings.heat_steps[-1][0] - settings.t_end) > 1e-9:
+    if settings.heat_tolerance is None and abs(settings.heat_steps[-1][0]
+                                               - settings.t_end) > 1e-9:
         raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
                          f"{settings.t_end} s")
-    if staged:
+    if settings.heat_tolerance is None:
         heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
                           settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES),
                           progress)
