@@ -133,13 +133,32 @@ class DemReference:
     sampler: CellSampler
     graph: Any
     walls: dict  # s, the stages' wall times
+    dem_fields: dict  # output time s -> the DEM's cell means on the grid, K [ny, nx]
+    profiles: dict  # profile name -> (rows, columns) of its cells
+
+
+def probe_layout(packing: Packing, settings: ValidationSettings):
+    """The scene's FVM grid (``settings``' nx × ny), its probe points, their window cells and
+    the cell of each disk centre; refuses a grid whose probe windows hold no disk."""
+    from grainheat.clients.fvm.grid import Grid
+
+    w, h = packing.spec.width, packing.spec.height
+    assert settings.nx is not None and settings.ny is not None  # filled in by the caller
+    grid = Grid.uniform(w, h, settings.nx, settings.ny)
+    probes = probe_points(w, h, settings)
+    windows = [probe_window_cells(grid, grid.nearest_cell(*p), settings.probe_window)
+               for p in probes.values()]
+    cell_of_disk = cell_of_disks(packing.position, grid.x_faces, grid.y_faces)
+    holds = np.bincount(cell_of_disk, minlength=grid.n)
+    if any(holds[c].sum() == 0 for c in windows):
+        raise ValueError(f"a probe cell of the {settings.nx} × {settings.ny} grid holds no "
+                         "disk centre: the cells are smaller than the disks; use a coarser grid")
+    return grid, probes, windows, cell_of_disk
 
 
 def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
                   progress=None) -> DemReference:
     """Sub-region microstructure and the DEM heat solution on the scene's FVM grid."""
-    from grainheat.clients.fvm.grid import Grid
-
     settings = settings or ValidationSettings()
     spec, material = packing.spec, packing.spec.material
     w, h = spec.width, spec.height
@@ -155,15 +174,7 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     walls["subregions"] = time.perf_counter() - t0
 
     # 2. the DEM heat solution, sampled on the FVM grid
-    grid = Grid.uniform(w, h, nx, ny)
-    probes = probe_points(w, h, settings)
-    probe_cells = np.array([grid.nearest_cell(*p) for p in probes.values()])
-    windows = [probe_window_cells(grid, c, settings.probe_window) for c in probe_cells]
-    cell_of_disk = cell_of_disks(packing.position, grid.x_faces, grid.y_faces)
-    holds = np.bincount(cell_of_disk, minlength=grid.n)
-    if any(holds[w].sum() == 0 for w in windows):
-        raise ValueError(f"a probe cell of the {nx} × {ny} grid holds no disk "
-                         "centre: the cells are smaller than the disks; use a coarser grid")
+    grid, probes, windows, cell_of_disk = probe_layout(packing, settings)
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
     if settings.heat_tolerance is None and abs(settings.heat_steps[-1][0]
@@ -180,7 +191,9 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     walls["dem_heat"] = heat.wall_time
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
     return DemReference(settings=settings, maps=maps, grid=grid, probes=probes,
-                        windows=windows, heat=heat, sampler=sampler, graph=graph, walls=walls)
+                        windows=windows, heat=heat, sampler=sampler, graph=graph, walls=walls,
+                        dem_fields={t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES},
+                        profiles=profile_cells(grid, probes, h))
 
 
 def run_fvm(packing: Packing, reference: DemReference, conductivity,
@@ -223,9 +236,9 @@ def compare(packing: Packing, reference: DemReference, run: dict,
             settings: ValidationSettings | None = None) -> dict:
     """The errors of one FVM ``run`` (from :func:`run_fvm` with ``settings``' stepping)
     against the DEM reference (module docstring). Adds the probe-window means and the
-    sampled series and fields to ``run["arrays"]``. Returns ``errors`` and
-    ``errors_resolved`` (% of 100 K, A, B and the mean), ``profile_rms_k``, ``probes_k``
-    and the DEM's common ``times`` and ``series``."""
+    sampled series, the times compared and the fields to ``run["arrays"]``. Returns
+    ``errors`` and ``errors_resolved`` (% of 100 K, A, B and the mean), ``profile_rms_k``
+    and ``probes_k``."""
     settings = settings or reference.settings
     heat, probes, windows, grid = (reference.heat, reference.probes, reference.windows,
                                    reference.grid)
@@ -249,8 +262,7 @@ def compare(packing: Packing, reference: DemReference, run: dict,
         dem_series = {key: v[common] for key, v in dem_all.items()}
         fvm_series = {"mean": arrays["mean"][index],
                       **{p: arrays["probes"][p][index] for p in probes}}
-    dem_times = times
-    late = dem_times >= resolved_after(packing, reference)
+    late = times >= resolved_after(packing, reference)
 
     def at(series, t):
         return np.interp(t, arrays["times"], series)
@@ -258,23 +270,20 @@ def compare(packing: Packing, reference: DemReference, run: dict,
     diffs = {key: 100.0 * np.abs(fvm_series[key] - dem_series[key]) / TEMPERATURE_SCALE
              for key in ("A", "B", "mean")}
     errors: dict[str, Any] = {key: float(d.max()) for key, d in diffs.items()}
-    errors["at_time_s"] = {key: float(dem_times[np.argmax(d)]) for key, d in diffs.items()}
-    dem_fields = {t: reference.sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
+    errors["at_time_s"] = {key: float(times[np.argmax(d)]) for key, d in diffs.items()}
+    dem_fields = reference.dem_fields
     fields = {t: arrays["snapshots"][t].reshape(grid.ny, grid.nx) for t in OUTPUT_TIMES}
-    profiles = profile_cells(grid, probes, packing.spec.height)
     arrays["fields"] = fields
     arrays["sampled"] = fvm_series
-    arrays["compared_times"] = dem_times
+    arrays["compared_times"] = times
     arrays["dem_sampled"] = dem_series
     return {"errors": errors,
             "errors_resolved": {key: float(d[late].max()) for key, d in diffs.items()},
             "profile_rms_k": {
                 p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
-                    for t in OUTPUT_TIMES} for p, (rows, cols) in profiles.items()},
+                    for t in OUTPUT_TIMES} for p, (rows, cols) in reference.profiles.items()},
             "probes_k": {p: {f"{t:g}": float(at(arrays["probes"][p], [t])[0])
-                             for t in OUTPUT_TIMES} for p in probes},
-            "times": dem_times, "series": dem_series, "late": late,
-            "dem_fields": dem_fields, "profiles": profiles}
+                             for t in OUTPUT_TIMES} for p in probes}}
 
 
 def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
@@ -340,7 +349,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
-    dem_fields, profiles = c["dem_fields"], c["profiles"]
+    dem_fields, profiles = reference.dem_fields, reference.profiles
     dem_times = heat.times  # every DEM step, for the report's curves
     dem_series = {"mean": heat.mean, **{name: heat.cells[:, c]
                                         for c, name in enumerate(probes)}}
