@@ -304,6 +304,15 @@ class Store:
             raise ValueError(f"{self.path}: the database has no material")
         return float(json.loads(row["json"])["conductivity"])
 
+    def job_cost(self) -> dict:
+        """The finished RVE jobs: how many, their disk counts, and the sum of their wall
+        times (s, core-seconds: each job runs on one core)."""
+        jobs, seconds = self.conn.execute("SELECT COUNT(*), COALESCE(SUM(wall_time), 0) "
+                                         "FROM jobs WHERE status = 'done'").fetchone()
+        sizes = [r[0] for r in self.conn.execute("SELECT DISTINCT particles FROM specs "
+                                                "ORDER BY particles")]
+        return {"rves": int(jobs), "rve_seconds": float(seconds), "particles": sizes}
+
     def attempts(self, key: str) -> int:
         return self.conn.execute("SELECT attempts FROM jobs WHERE key = ?", (key,)).fetchone()[0]
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -90,13 +89,10 @@ def summarize(points: list[dict], cost: str) -> dict:
 
 def database_cost(db: Path) -> dict:
     """The RVE jobs of a database: count, particles and the sum of their wall times (s)."""
-    import sqlite3
+    from grainheat.db.store import Store
 
-    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as con:
-        jobs, seconds = con.execute("SELECT COUNT(*), COALESCE(SUM(wall_time), 0) FROM jobs "
-                                    "WHERE status = 'done'").fetchone()
-        sizes = [r[0] for r in con.execute("SELECT DISTINCT particles FROM specs")]
-    return {"rves": int(jobs), "rve_seconds": float(seconds), "particles": sizes}
+    with Store(db, create=False) as store:
+        return store.job_cost()
 
 
 class Baselines:
@@ -204,7 +200,7 @@ def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool
             for label, overrides in settings_list:
                 settings = ValidationSettings(checks=False, **overrides)
                 try:
-                    reference = scorer.reference(replace(settings))
+                    reference = scorer.reference(settings)
                 except ValueError as err:  # e.g. a grid finer than the disks
                     refused.append({"stage": stage, "setting": label, "reason": str(err)})
                     continue
@@ -237,7 +233,6 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
     from grainheat.services.executor import make_executor
     from grainheat.services.inference.launch import start_service, stop_service
     from grainheat.services.rve.protocol import ProtocolSettings
-    from grainheat.services.training.card import load_card
     from grainheat.services.training.job import run_training
     from grainheat.services.worker.campaign import Campaign, Count
     from grainheat.services.worker.coordinator import run_campaign
@@ -273,7 +268,7 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
                 trained = run_training(store, folder, seed=0)
             cost = database_cost(db)
             model = Path(trained["files"]["model"])
-            training_s = float(load_card(model)["training"]["wall_time_s"])
+            training_s = float(trained["training_wall_time_s"])
             baselines = Baselines(db)
             campaigns.append({"database": name, "particles": particles,
                               "protocol": protocol, "first_seed": seed, **cost,
@@ -305,8 +300,6 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
 def _dem_stage(packing, quick: bool, progress) -> dict:
     """The frozen network's steps and tolerances against the explicit pipe model of the
     coupled DEM, at the probe windows and for the mean of the 80 × 16 scene."""
-    from grainheat.clients.fvm.grid import Grid
-
     from .heat import (
         DEFAULT_STEPS,
         _averages,
@@ -315,18 +308,12 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
         solve_heat,
         solve_heat_adaptive,
     )
-    from .sampling import cell_of_disks
-    from .scene import ValidationSettings, probe_points, probe_window_cells
+    from .scene import TEMPERATURE_SCALE, ValidationSettings, probe_layout
 
     horizon = DEM_HORIZON[quick]
-    settings = ValidationSettings(checks=False)
-    w, h = packing.spec.width, packing.spec.height
-    grid = Grid.uniform(w, h, 80, 16)
-    windows = [probe_window_cells(grid, grid.nearest_cell(*p), settings.probe_window)
-               for p in probe_points(w, h, settings).values()]
-    graph = heated_graph(packing, packing.spec.material, 100.0)
+    _, _, windows, cell_of_disk = probe_layout(packing, ValidationSettings(nx=80, ny=16))
+    graph = heated_graph(packing, packing.spec.material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
-    cell_of_disk = cell_of_disks(packing.position, grid.x_faces, grid.y_faces)
     _, averages = _averages(graph, area, cell_of_disk, windows)
     times = np.unique(np.concatenate([np.geomspace(0.25, 16.0, 7),
                                       np.arange(EXPLICIT_TIMES_EVERY, horizon + 1e-9,
@@ -365,7 +352,7 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
             heat = solve_heat(graph, area, cell_of_disk, windows, how[1], how[0], snaps)
         own = np.column_stack([heat.mean, heat.cells])
         interp = np.column_stack([np.interp(times, heat.times, own[:, c]) for c in range(3)])
-        err = 100.0 * np.abs(interp - truth).max(axis=0) / 100.0  # % of 100 K
+        err = 100.0 * np.abs(interp - truth).max(axis=0) / TEMPERATURE_SCALE  # %
         rows.append({"setting": label, "error_mean": float(err[0]), "error_a": float(err[1]),
                      "error_b": float(err[2]), "error_max": float(err.max()),
                      "steps": int(len(heat.times) - 1), "online_s": heat.wall_time,
