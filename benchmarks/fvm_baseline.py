@@ -25,10 +25,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "clients/scenes/baseline_isotropic.toml"
 
 
-def time_grainheat() -> tuple[float, dict]:
+def time_grainheat(scene: Path = SCENE) -> tuple[float, dict]:
+    """Whole-process wall time (s) and the JSON of ``grainheat fvm run scene``."""
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "fvm", "run",
-                          str(SCENE), "--json"], capture_output=True, text=True, check=True)
+                          str(scene), "--json"], capture_output=True, text=True, check=True)
     return time.perf_counter() - t0, json.loads(out.stdout)
 
 

@@ -20,14 +20,13 @@ import json
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from _tables import replace_section
 from dem_throughput import run_grainheat, run_lammps
-from fvm_baseline import SCENE, _foam, openfoam_case
+from fvm_baseline import SCENE, _foam, openfoam_case, time_grainheat
 
 ROOT = Path(__file__).resolve().parents[1]
 PEERS = ROOT / "benchmarks" / "peers"
@@ -41,13 +40,6 @@ def lammps_version() -> str | None:
     out = subprocess.run(["lmp", "-h"], capture_output=True, text=True).stdout
     banner = next((ln for ln in out.splitlines() if "Simulator - " in ln), "")
     return banner.split("Simulator - ", 1)[-1].strip() or "(version unknown)"
-
-
-def time_fvm(scene: Path) -> tuple[float, dict]:
-    t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "fvm", "run",
-                          str(scene), "--json"], capture_output=True, text=True, check=True)
-    return time.perf_counter() - t0, json.loads(out.stdout)
 
 
 def dem(repeats: int) -> dict:
@@ -69,16 +61,15 @@ def fvm(repeats: int) -> dict:
         adaptive = Path(tmp) / "baseline_adaptive.toml"
         text = SCENE.read_text().replace('scheme = "euler"', 'scheme = "euler"\ntolerance = 0.1')
         adaptive.write_text(text)
-        shutil.copy(SCENE, Path(tmp) / SCENE.name)
         have = FOAM.exists()
         case = openfoam_case(PEERS / "fvm", Path(tmp), "stock", "--tol", "1e-6") if have \
             else None
         fixed, adapt, foam, probes = [], [], [], {}
         for _ in range(repeats):
-            wall, r = time_fvm(SCENE)
+            wall, r = time_grainheat(SCENE)
             fixed.append(wall)
             probes["fixed"] = r["probes_k"]
-            wall, r = time_fvm(adaptive)
+            wall, r = time_grainheat(adaptive)
             adapt.append(wall)
             probes["adaptive"], steps = r["probes_k"], r["steps"]
             if case is not None:

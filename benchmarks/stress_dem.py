@@ -30,7 +30,12 @@ from _tables import replace_section
 from grainheat.services.dem.contact_laws import pair_stiffness
 from grainheat.services.dem.driver import DemSimulation, SimulationError
 from grainheat.services.dem.integrate import critical_time_step
-from grainheat.services.dem.params import Material, ParameterError, RunSettings
+from grainheat.services.dem.params import (
+    Material,
+    ParameterError,
+    RunSettings,
+    SizeDistribution,
+)
 from grainheat.services.dem.state import Particles, Walls
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,7 +92,7 @@ def wall_speed_sweep() -> list[dict]:
     from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
 
     rows = []
-    base = 0.5 * (0.003 + 0.005)  # m/s: the method's speed, the mean radius per second
+    base = SizeDistribution().r_mean  # m/s: the method's speed, the mean radius per second
     for factor in SPEED_FACTORS:
         for seed in SEEDS:
             spec = RveSpec(particles=200, porosity=0.14, ratio=1.0, seed=seed,
@@ -142,6 +147,7 @@ def overlap_sweep() -> list[dict]:
 
 
 def heat_sweep() -> list[dict]:
+    from grainheat.clients.scenes.validation.heat import active_disks
     from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
     from grainheat.services.rve.protocol import RveSpec, run_rve
 
@@ -154,9 +160,7 @@ def heat_sweep() -> list[dict]:
                           material.conductivity, material.heat_capacity,
                           res.homogenized.contacts)
     net = FrozenNetwork(graph)
-    active = np.zeros(graph.n, bool)
-    active[graph.pairs.ravel()] = True
-    active[graph.wall_links[:, 0]] = True
+    active = active_disks(graph)
     rows = []
     for scheme in FrozenNetwork.SCHEMES:
         for dt in HEAT_DTS:
