@@ -14,13 +14,12 @@ end, the mean at every step) and the solver's warnings:
 3. diagonal anisotropy Kxx/Kyy from 1 to 10³ (Kyy = 2.6), Euler at dt = 100 s;
 4. full tensors Kxx = Kyy = 26, Kxy = ρ·26 with ρ → 1 (|Kxy| → √(Kxx Kyy)), Euler at dt = 100 s.
 
-    python benchmarks/stress_fvm.py --write     # ~20 s
+    python benchmarks/stress_fvm.py --write     # ~5 s
 """
 from __future__ import annotations
 
 import argparse
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -61,15 +60,11 @@ def run(kxx, kyy, kxy=0.0, dt=100.0, scheme="euler", steps=50) -> dict:
         "time": TimeSpec(dt=dt, end=end, scheme=scheme),
         "output": {"times": [end * k / 10 for k in range(1, 11)]},
         "probes": [], "profiles": []})
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        r = run_scene(scene, folder, keep_arrays=True)
-    fields = [r["arrays"]["mean"], *r["arrays"]["snapshots"].values()]
-    t_min = min(float(np.min(f)) for f in fields)
-    t_max = max(float(np.max(f)) for f in fields)
-    said = r["solver"]["warnings"] + [str(w.message) for w in caught]
-    return {"undershoot_k": max(0.0, -t_min), "overshoot_k": max(0.0, t_max - 100.0),
-            "maximum_principle": r["maximum_principle"], "warnings": sorted(set(said)),
+    r = run_scene(scene, folder)
+    mp = r["maximum_principle"]  # its extremes: the mean at every step, every cell at the
+    return {"undershoot_k": max(0.0, -mp["min_k"]),  # output times and the end
+            "overshoot_k": max(0.0, mp["max_k"] - 100.0),
+            "maximum_principle": mp, "warnings": r["solver"]["warnings"],
             "final_mean_k": r["final_mean_temperature_k"], "wall_time_s": r["wall_time_s"]}
 
 
@@ -237,8 +232,9 @@ def document(result: dict) -> str:
         f"A {SIDE} m square on {N} × {N} cells, T₀ = 0 K, the bottom at 100 K, the other sides "
         "insulated: every exact temperature lies in [0, 100] K. Excursions are over every "
         "recorded field (the mean at every step, every cell at ten output times). The solver's "
-        "own check (`maximum_principle` in every `fvm run` JSON) is guaranteed to hold for "
-        "diagonal K only; with K_xy it is checked all the same and a failure is a warning.", "",
+        "own check (`maximum_principle` in every `fvm run` JSON) is guaranteed to hold only "
+        "for implicit Euler with diagonal K; otherwise it is checked all the same and a "
+        "failure is a warning.", "",
         "![FVM stress](figures/stress_fvm.png)", "",
         f"**Verdict:** {verdict}", "",
         "Time step (k = 26 W/(m·K), 50 steps):", "", *rows, "",

@@ -577,12 +577,6 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     probe_series = {name: probe_table[:, c] for c, name in enumerate(probes)}
     bounded = maximum_principle(scene, diagonal, [probe_table, mean_series,
                                                   solver.temperature, *snapshots.values()])
-    if bounded.get("held") is False and adaptive:
-        # the controller's answer (Richardson-extrapolated Euler) is not monotone: an
-        # excursion within its local error tolerance is that error, not a failure
-        lo, hi = bounded["bounds_k"]
-        excursion = max(lo - bounded["min_k"], bounded["max_k"] - hi)
-        bounded["within_tolerance"] = bool(excursion <= scene.time.tolerance)
     if bounded.get("held") is False and not bounded.get("within_tolerance"):
         solver.stats.warnings.append(
             f"the discrete maximum principle failed: temperatures reach "
@@ -640,11 +634,12 @@ DMP_TOLERANCE = 1e-9  # relative to the bounds' span (at least 1 K): the solves 
 def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
     """The discrete maximum principle: with no flux side and no source, the exact solution
     stays within [min, max] of the initial temperature and the fixed boundary ones, for any
-    SPD K. The scheme guarantees it for diagonal K (an M-matrix) only; with K_xy it is
-    checked all the same (``guaranteed`` false), since that is where it breaks (the stress
-    campaign in docs/benchmarks.md). ``fields``: what the run recorded (probes and mean at
-    every step, the fields at the output times and at the end). Returns checked, held,
-    guaranteed and the bounds."""
+    SPD K. Only implicit Euler at a fixed step with diagonal K (an M-matrix) guarantees it
+    (``guaranteed``); BDF2, Crank–Nicolson, the error controller and K_xy do not, and they
+    are checked all the same (the stress campaign in docs/benchmarks.md). The controller's
+    answer may leave the bounds by its own local error: ``within_tolerance`` says whether
+    the excursion is within ``time.tolerance``. ``fields``: what the run recorded (probes
+    and mean at every step, the fields at the output times and at the end)."""
     sides = scene.boundary.values()
     if any(b.kind == "flux" and b.value != 0 for b in sides):
         return {"checked": False, "why": "a flux side adds heat (no maximum principle)"}
@@ -655,11 +650,16 @@ def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
     t_min = float(min(v.min() for v in values))
     t_max = float(max(v.max() for v in values))
     slack = DMP_TOLERANCE * max(hi - lo, 1.0)
-    out = {"checked": True, "held": bool(lo - slack <= t_min and t_max <= hi + slack),
-           "guaranteed": diagonal, "bounds_k": [lo, hi], "min_k": t_min, "max_k": t_max,
+    held = bool(lo - slack <= t_min and t_max <= hi + slack)
+    tolerance = scene.time.tolerance
+    out = {"checked": True, "held": held,
+           "guaranteed": diagonal and scene.time.scheme == "euler" and tolerance is None,
+           "bounds_k": [lo, hi], "min_k": t_min, "max_k": t_max,
            "on": "probes and mean at every step, every cell at the output times and the end"}
     if not diagonal:
         out["why"] = "K has off-diagonal terms: the scheme does not guarantee the bounds"
+    if not held and tolerance is not None:
+        out["within_tolerance"] = bool(max(lo - t_min, t_max - hi) <= tolerance)
     return out
 
 

@@ -20,7 +20,7 @@ def _scene(scheme: str, dt: float, end: float, nx: int = 10, ny: int = 4) -> Sce
 def test_implicit_euler_at_a_huge_step_holds_the_maximum_principle():
     result = run_scene(_scene("euler", 1e9, 2e9), Path("."))
     mp = result["maximum_principle"]
-    assert mp["checked"] and mp["held"], mp
+    assert mp["checked"] and mp["held"] and mp["guaranteed"], mp
     assert mp["bounds_k"] == [0.0, 100.0]
     assert result["final_mean_temperature_k"] == pytest.approx(100.0, rel=1e-6)
     assert not result["solver"]["warnings"]
@@ -32,6 +32,7 @@ def test_bdf2_at_a_huge_step_is_bounded_but_the_check_reports_its_overshoot():
     result = run_scene(_scene("bdf2", 1e9, 2e9), Path("."))
     mp = result["maximum_principle"]
     assert mp["checked"] and not mp["held"] and 100.0 < mp["max_k"] < 100.0 + 1e-3
+    assert not mp["guaranteed"]  # diagonal K, but BDF2 is not monotone
     assert any("maximum principle failed" in w for w in result["solver"]["warnings"])
 
 
