@@ -47,10 +47,10 @@ class Metrics:
         self._children: dict = {}
 
     def request(self, route: str, status: int, seconds: float) -> None:
-        key = (route, status)
+        label = route if route in ROUTES else "other"  # bounded: any path a client sends
+        key = (label, status)                             # maps onto ROUTES or "other"
         pair = self._children.get(key)
         if pair is None:
-            label = route if route in ROUTES else "other"
             pair = self._children[key] = (self._requests.labels(label, str(status)),
                                           self._latency.labels(label))
         pair[0].inc()

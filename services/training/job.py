@@ -19,7 +19,8 @@ MODEL_NAME = "surrogate.onnx"
 
 def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
                  figures: Path | None = None, validation: float = 0.2) -> dict:
-    from .export import export_onnx, parity_check
+    from .export import PARITY_ATOL, PARITY_RTOL, export_onnx, parity_check
+    from .inference_free import onnx_predictor
     from .train import train
 
     t0 = time.perf_counter()
@@ -35,10 +36,9 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     parity = parity_check(result.model, model_path, region.box_min, region.box_max, seed)
     from grainheat.services.rve.protocol import CODE_VERSION
 
-    from .inference_free import onnx_predictor
-
+    predict = onnx_predictor(model_path)  # one session for the probes and the figures
     probes = probe_points(region)
-    answers = onnx_predictor(model_path)(probes)
+    answers = predict(probes)
 
     card: dict[str, Any] = {
         "model": "2-16-2 tanh MLP, linear outputs, input scaling inside the graph",
@@ -58,7 +58,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
         # what the exported network answers at these points (float32 inputs); a loader that
         # gets other answers, or non-positive ones, refuses the model
         "probes": {"points": probes.tolist(), "outputs": answers.tolist(),
-                   "tolerance": {"rtol": 1e-5, "atol": 1e-6}},
+                   "tolerance": {"rtol": PARITY_RTOL, "atol": PARITY_ATOL}},
         "training": {**result.settings, "wall_time_s": result.wall_time_s},
         "code_version": {"rve": CODE_VERSION, "training": "train-1"},
     }
@@ -73,9 +73,8 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     files: dict[str, Any] = {"model": str(model_path), "card": str(path)}
     if figures is not None:
         from .figures import plot_all
-        from .inference_free import onnx_predictor
 
-        files["figures"] = plot_all(figures, result.history, split, onnx_predictor(model_path),
+        files["figures"] = plot_all(figures, result.history, split, predict,
                                     region, result.metrics)
     return {"metrics": result.metrics, "parity": parity, "files": files,
             "sha256": card["sha256"], "dataset_sha256": card["dataset_sha256"],
