@@ -64,13 +64,16 @@ class Store:
             with self.path.open("rb") as f:
                 if f.read(16) != b"SQLite format 3\x00":
                     raise StoreError(f"{self.path}: not a grainheat database (not SQLite)")
+        elif not create:  # refused before sqlite3 writes a header into it
+            raise StoreError(f"{self.path}: an empty file, not a grainheat database (make one "
+                             "with `grainheat campaign plan`)")
         try:
             self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
             self.conn.row_factory = sqlite3.Row
+            self._check_tables()  # before WAL, which another program's file would keep
             self.conn.execute("PRAGMA journal_mode = WAL")
             self.conn.execute("PRAGMA foreign_keys = ON")
             self.conn.execute("PRAGMA synchronous = NORMAL")
-            self._check_tables()
             before = migrate(self.conn)
         except sqlite3.DatabaseError as err:
             raise StoreError(f"{self.path}: not a grainheat database ({err})") from None
@@ -83,8 +86,8 @@ class Store:
         version = self.conn.execute("PRAGMA user_version").fetchone()[0]
         if not self.create and not names:
             self.conn.close()
-            raise StoreError(f"{self.path}: an empty file, not a grainheat database (make one "
-                             "with `grainheat campaign plan`)")
+            raise StoreError(f"{self.path}: a database without tables, not a grainheat one "
+                             "(make one with `grainheat campaign plan`)")
         if names - {"sqlite_sequence"} and not {"specs", "jobs", "results"} <= names \
                 or version and not {"specs", "jobs", "results"} <= names:
             self.conn.close()

@@ -111,13 +111,14 @@ def cmd_run(args: argparse.Namespace) -> dict:
 
 @contextmanager
 def _executor(args):
-    """``make_executor``; a scheduler that cannot be reached is bad input naming the flag."""
+    """``make_executor``; a scheduler that cannot be reached (OSError, a timeout) or whose
+    address distributed cannot parse (ValueError) is bad input naming the flag."""
     from grainheat.services.executor import make_executor
 
     with ExitStack() as stack:
         try:
             pair = stack.enter_context(make_executor(args.workers, args.scheduler))
-        except OSError as err:
+        except (OSError, ValueError) as err:
             raise ValueError(f"--scheduler: cannot reach {args.scheduler} ({err})") from None
         yield pair
 

@@ -56,7 +56,7 @@ CASES = [
     ("uniform-bed --out is a file", ["scene", "uniform-bed", "--particles", "40", "--out",
                                      "{f}"], "", "{f}"),
     ("unreachable --scheduler", ["campaign", "run", "--db", "{d}/c.db", "--scheduler",
-                                 "nonsense"], "PLAN", "nonsense"),
+                                 "nonsense"], "PLAN", "--scheduler: cannot reach nonsense"),
     # the other rows
     ("status of a missing database", ["campaign", "status", "--db", "{d}/tpyo.sqlite"], None,
      "tpyo.sqlite"),

@@ -64,10 +64,15 @@ def test_a_file_that_is_not_a_database_is_refused_and_nothing_created_beside_it(
     other = tmp_path / "other.sqlite"  # another program's SQLite file is left as it was
     with sqlite3.connect(other) as c:
         c.execute("CREATE TABLE notes (body TEXT)")
+    c.close()
+    before = other.read_bytes()
     code, _, err = _cli(capsys, "db", "check", "--db", str(other))
     assert code == 2 and "not a grainheat database" in err
-    with sqlite3.connect(other) as c:
-        assert [r[0] for r in c.execute("SELECT name FROM sqlite_master")] == ["notes"]
+    assert other.read_bytes() == before  # not even switched to WAL
+    empty = tmp_path / "empty.sqlite"
+    empty.touch()
+    code, _, err = _cli(capsys, "campaign", "status", "--db", str(empty))
+    assert code == 2 and "empty file" in err and empty.stat().st_size == 0
 
 
 def test_status_of_an_existing_database_creates_no_arrays_folder(copy, capsys):
