@@ -315,7 +315,8 @@ class Scene(_Strict):
         if n > max_cells:
             raise SceneError(f"grid: {n} cells, more than the limit {max_cells} (raise "
                              "--max-cells)")
-        if self.time.steps() > max_steps:
+        # with a tolerance dt is only the first step: the controller's count is not known
+        if self.time.tolerance is None and self.time.steps() > max_steps:
             raise SceneError(f"time: end / dt = {self.time.steps()} steps, more than the "
                              f"limit {max_steps} (a larger dt, or raise --max-steps)")
         gib = self.memory_estimate() / 2**30

@@ -64,6 +64,9 @@ def test_limits_are_refused_before_allocation_and_can_be_raised():
     scene = _scene("euler", 1e-3, 2000.0)  # 2 000 000 steps
     with pytest.raises(SceneError, match="--max-steps"):
         scene.check_limits()
+    # with a tolerance dt is only the first step: the same scene is not refused for its steps
+    scene.model_copy(update={"time": scene.time.model_copy(update={"tolerance": 0.1})}) \
+        .check_limits()
     scene.check_limits(max_steps=2_000_000)
     big = _scene("euler", 1.0, 2.0, nx=2048, ny=1024)
     with pytest.raises(SceneError, match="--max-cells"):
