@@ -13,8 +13,6 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit
 
-from .cholesky import bandwidth_order, strictly_diagonally_dominant  # noqa: F401
-
 
 def to_band(matrix: sp.spmatrix, width: int) -> np.ndarray:
     """Dense band storage [n, 2w + 1]: band[i, w + j − i] = M[i, j]."""

@@ -287,12 +287,10 @@ class TransientSolver:
         stats.time_steps += time.perf_counter() - t0 - (stats.time_factorization - factoring)
         if not np.all(np.isfinite(self.temperature)):
             raise FloatingPointError(f"non-finite temperature at t = {self.time} s")
-        wanted = {*np.asarray(output_times, dtype=float).tolist(), float(duration)}
         return {"times": np.array(times),
                 "probes": np.array(probes, dtype=float).reshape(len(times), probe_cells.size),
-                "mean": np.array(mean),
-                "snapshots": {float(t): state for t, state in zip(result.times, result.states)
-                              if float(t) in wanted},
+                "mean": np.array(mean),  # result.times: the output times and the end
+                "snapshots": {float(t): state for t, state in zip(result.times, result.states)},
                 "counts": result.counts()}
 
     def _banded_factor(self):

@@ -268,12 +268,9 @@ class FrozenNetwork:
         def factor(h: float):
             return self._factor(1.0, h).solve
 
-        before = self.factorizations
-        result = integrate_adaptive(factor, self.capacity, self.source, temperature, t_end,
-                                    tolerance, output_times, first_step=first_step,
-                                    steady_stop=steady_stop, observe=observe)
-        assert self.factorizations - before == result.factorizations
-        return result
+        return integrate_adaptive(factor, self.capacity, self.source, temperature, t_end,
+                                  tolerance, output_times, first_step=first_step,
+                                  steady_stop=steady_stop, observe=observe)
 
 
 @njit(cache=True)
