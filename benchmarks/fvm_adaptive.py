@@ -50,9 +50,10 @@ def slab(time_spec: dict):
     if "tolerance" in time_spec:
         counts = solver.integrate_adaptive(2000.0, time_spec["tolerance"])["counts"]
     else:
-        steps = int(round(2000.0 / time_spec["dt"]))
-        solver.march(steps)
-        counts = {"steps": steps, "solves": steps, "factorizations": 1}
+        solver.march(int(round(2000.0 / time_spec["dt"])))
+        stats = solver.stats  # one back-substitution per step
+        counts = {"steps": stats.steps, "solves": stats.steps,
+                  "factorizations": stats.factorizations}
     seconds = time.perf_counter() - t0
     exact = slab_temperature(grid.yc, 2000.0, length, k / rho_cp, 100.0)
     return counts, seconds, float(np.max(np.abs(solver.temperature - exact)))

@@ -81,7 +81,7 @@ def main() -> None:
     print(json.dumps(res, indent=1))
     if args.write:
         rows = ["| code | whole process (median) | per step |", "|---|---|---|",
-                "| grainheat `fvm run` (banded implicit Euler, numba) | "
+                "| grainheat `fvm run` (implicit Euler, LAPACK banded Cholesky) | "
                  f"{res['grainheat_process_s']:.2f} s"
                 f" | {res['grainheat_per_step_s'] * 1e6:.0f} µs |"]
         if foam:
