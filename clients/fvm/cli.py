@@ -42,13 +42,7 @@ def cmd_run(args: argparse.Namespace) -> dict:
     with progress_bar(total=scene.time.end if adaptive else scene.time.steps(), desc="fvm",
                       unit="s" if adaptive else "step", unit_scale=True, leave=False,
                       mininterval=0.5) as bar:
-        try:
-            return run_scene(scene, base, args.out, progress=bar.update)
-        except Exception as err:
-            if type(err).__module__.split(".")[0] in ("httpx", "httpcore"):  # the http provider
-                raise ValueError(f"conductivity.url: cannot query the inference service "
-                                 f"({type(err).__name__}: {err})") from None
-            raise
+        return run_scene(scene, base, args.out, progress=bar.update)
 
 
 def cmd_bench(args: argparse.Namespace) -> dict:

@@ -136,9 +136,15 @@ class HttpProvider:
         self.model_sha256 = None
 
     def conductivity(self, cells, porosity, fabric, k):
+        import httpx
+
         fabric = np.asarray(fabric, dtype=float)
         arg = fabric[:, 0] - fabric[:, 1] if np.all(fabric[:, 2] == 0) else fabric
-        answer = self.client.conductivity(porosity, arg, k, self.outside)
+        try:
+            answer = self.client.conductivity(porosity, arg, k, self.outside)
+        except httpx.HTTPError as err:  # unreachable or cut off, after the client's retries
+            raise ValueError(f"conductivity.url: cannot query the inference service "
+                             f"({type(err).__name__}: {err})") from None
         self.cells_outside += int(np.count_nonzero(~answer.inside))
         self.model_sha256 = answer.model_sha256
         return answer.conductivity
