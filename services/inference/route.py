@@ -22,7 +22,14 @@ import numpy as np
 import orjson
 
 from .metrics import Metrics
-from .schemas import BINARY, InputError, encode_binary, parse_binary, parse_json
+from .schemas import (
+    BINARY,
+    InputError,
+    encode_binary,
+    most_commas,
+    parse_binary,
+    parse_json,
+)
 from .settings import ServiceSettings
 from .surrogate import NonPhysicalError, OutsideValidityError, Surrogate
 
@@ -103,11 +110,11 @@ class ConductivityRoute:
 
     async def _read(self, receive, headers: dict) -> bytes | None:
         """The body, within the byte limit and the deadline; a JSON body is also held to
-        the item bound of :func:`.schemas.parse_json` chunk by chunk: a body of a million
+        the item bound of :func:`.schemas.most_commas` chunk by chunk: a body of a million
         commas is drained (not buffered) and refused once it has arrived."""
         chunks, size, limit = [], 0, self.settings.max_body_bytes
         json_body = headers.get(b"content-type", b"").startswith(b"application/json")
-        commas, most = 0, 5 * self.settings.max_items + 5
+        commas, most = 0, most_commas(self.settings.max_items)
         try:
             async with asyncio.timeout(self.settings.body_timeout):
                 while True:

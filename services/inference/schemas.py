@@ -121,12 +121,16 @@ def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: 
     return Batch(eta, fab, k, outside)
 
 
+def most_commas(max_items: int) -> int:
+    """The most commas a JSON body of ``max_items`` items can hold (at most five columns of
+    n − 1 commas each, and the commas between the keys): more and the batch is over the
+    limit, which the route tells from the raw bytes as they arrive, before any parsing."""
+    return 5 * max_items + 5
+
+
 def parse_json(body: bytes, max_items: int) -> Batch:
-    """Parse and check a JSON body; the item limit is checked on the raw bytes first (a
-    batch of n items has at most 5n + 5 commas), so an oversized batch is refused before
-    any parsing."""
-    if body.count(b",") > 5 * max_items + 5:
-        raise InputError(f"the batch has more than {max_items} items (the limit)", 413)
+    """Parse and check a JSON body (the route has already held it to
+    :func:`most_commas`)."""
     try:
         request = ConductivityRequest.model_validate_json(body)
     except ValidationError as err:
