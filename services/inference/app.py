@@ -32,7 +32,7 @@ from ..training.card import card_digest
 from .metrics import Metrics
 from .model_holder import ModelHolder
 from .route import PATH, ConductivityRoute
-from .schemas import BINARY, ConductivityRequest, ConductivityResponse
+from .schemas import BINARY, ConductivityRequest, ConductivityResponse, describe
 from .settings import ServiceSettings
 
 log = logging.getLogger(__name__)
@@ -65,6 +65,15 @@ class Service:
 
     def current(self):
         return self.holder.current if self.holder is not None else None
+
+    def swap(self, path: Path, card_sha256: str | None = None):
+        """:meth:`ModelHolder.swap`, counted and labelled in the metrics; raises (and keeps
+        the old model) as it does."""
+        assert self.holder is not None  # the lifespan made it
+        new = self.holder.swap(path, card_sha256)
+        self.metrics.swaps.inc()
+        self.metrics.serving(new.sha256)
+        return new
 
     async def __call__(self, scope, receive, send) -> None:
         if scope["type"] != "http":
@@ -195,17 +204,16 @@ def _fastapi(service: Service) -> FastAPI:
             wanted = ReloadRequest.model_validate_json(body) if body.strip() else \
                 ReloadRequest()
         except ValidationError as err:
-            raise HTTPException(422, _reload_error(err)) from None
+            message, status = _reload_error(err)
+            raise HTTPException(status, message) from None
         if wanted.sha256 is None:
             path, expected = settings.model_path, None
         else:
             path, expected = _registered(settings, wanted.sha256)
         try:
-            new = await asyncio.to_thread(h.swap, path, expected)
+            new = await asyncio.to_thread(service.swap, path, expected)
         except (ValueError, OSError) as err:
             raise HTTPException(409, f"model refused, the old one stays: {err}") from None
-        service.metrics.swaps.inc()
-        service.metrics.serving(new.sha256)
         return {"model_sha256": new.sha256, "card_sha256": new.card_sha256, "swaps": h.swaps}
 
     @app.get("/openapi.json", include_in_schema=False, dependencies=[Depends(authorized)])
@@ -287,15 +295,12 @@ async def _small_body(request: Request, limit: int, timeout: float) -> bytes:
     return b"".join(chunks)
 
 
-def _reload_error(err: ValidationError) -> str:
-    parts = []
-    for e in err.errors(include_url=False, include_input=False):
-        where = ".".join(str(p) for p in e["loc"]) or "body"
-        if where == "path":
-            return ("path: a reload takes a registered model by sha256, or an empty body for "
-                    "the configured file; filesystem paths are not accepted")
-        parts.append(f"{where}: {e['msg']}")
-    return "; ".join(parts)
+def _reload_error(err: ValidationError) -> tuple[str, int]:
+    """:func:`.schemas.describe`, with a hint for a body that names a file."""
+    if any(e["loc"][:1] == ("path",) for e in err.errors(include_url=False)):
+        return ("path: a reload takes a registered model by sha256, or an empty body for "
+                "the configured file; filesystem paths are not accepted"), 422
+    return describe(err)
 
 
 def _registered(settings: ServiceSettings, sha256: str) -> tuple[Path, str]:
@@ -322,14 +327,10 @@ def _token_ok(authorization: str | None, token: str) -> bool:
 
 
 def _reload_configured(service: Service) -> None:
-    holder = service.holder
-    assert holder is not None
     try:
-        holder.swap(service.settings.model_path)
+        new = service.swap(service.settings.model_path)
     except (ValueError, OSError) as err:
         log.error("SIGHUP: model refused, the old one stays: %s", err)
         return
-    service.metrics.swaps.inc()
-    service.metrics.serving(holder.current.sha256)
-    log.info("SIGHUP: model reloaded (sha256 %s)", holder.current.sha256)
+    log.info("SIGHUP: model reloaded (sha256 %s)", new.sha256)
 

@@ -134,7 +134,7 @@ def parse_json(body: bytes, max_items: int) -> Batch:
     try:
         request = ConductivityRequest.model_validate_json(body)
     except ValidationError as err:
-        raise InputError(*_describe(err)) from None
+        raise InputError(*describe(err)) from None
     tensor_keys = ("fabric_xx", "fabric_yy", "fabric_xy")
     present = [key for key in tensor_keys if getattr(request, key) is not None]
     if present and len(present) != 3:
@@ -144,7 +144,7 @@ def parse_json(body: bytes, max_items: int) -> Batch:
                     request.outside, max_items)
 
 
-def _describe(err: ValidationError) -> tuple[str, int]:
+def describe(err: ValidationError) -> tuple[str, int]:
     """(message naming the fields, status) for a pydantic error: 400 for malformed JSON."""
     errors = err.errors(include_url=False, include_input=False)
     if any(e["type"] == "json_invalid" for e in errors):
