@@ -14,6 +14,7 @@ from _tables import replace_section
 
 from grainheat.db.store import Store
 from grainheat.services.executor import make_executor
+from grainheat.services.rve.protocol import ProtocolSettings
 from grainheat.services.worker.campaign import Campaign
 from grainheat.services.worker.coordinator import run_campaign
 
@@ -24,8 +25,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()
+    # the method's protocol (no fast approach), as the table was measured for issue 4
     campaign = Campaign(name="bench", particles=500, seed=50, porosities=[0.15],
-                        ratios={"count": 8})
+                        ratios={"count": 8}, protocol=ProtocolSettings(approach_speed=None))
     rows = []
     for workers in (1, 2):
         with tempfile.TemporaryDirectory() as tmp, Store(Path(tmp) / "db.sqlite") as store:

@@ -22,12 +22,14 @@ def main() -> None:
                         default=ROOT / "docs/figures/representativeness.json")
     parser.add_argument("--write", action="store_true")
     args = parser.parse_args()
-    from grainheat.services.rve.protocol import RveSpec, run_rve
+    from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
 
     run_rve(RveSpec(particles=60, porosity=0.13))  # load the compiled kernels
+    method = ProtocolSettings(approach_speed=None)  # the method's protocol, as for issue 3
     runs = []
     for seed in range(1, args.seeds + 1):
-        r = run_rve(RveSpec(particles=500, porosity=0.13, seed=seed)).summary()
+        r = run_rve(RveSpec(particles=500, porosity=0.13, seed=seed,
+                            protocol=method)).summary()
         runs.append(r)
     med = {k: statistics.median(r["wall_time_s"][k] for r in runs)
            for k in ("compression", "relaxation", "homogenization", "total")}

@@ -233,8 +233,7 @@ class Store:
         try:
             with h5py.File(partial, "w") as f:
                 write_rve(f, "rve", result)
-            with partial.open("rb") as f:
-                checksum = hashlib.file_digest(f, "sha256").hexdigest()
+            checksum = file_sha256(partial)
             s = result.summary()
             values = {
                 "porosity": s["porosity"], "porosity_at_stop": s["porosity_at_stop"],
@@ -344,10 +343,8 @@ class Store:
         path = self.arrays_path(row)
         if not path.is_file():
             return f"arrays file {row['arrays']} is missing"
-        if row.get("arrays_sha256"):
-            with path.open("rb") as f:
-                if hashlib.file_digest(f, "sha256").hexdigest() != row["arrays_sha256"]:
-                    return f"arrays file {row['arrays']}: sha256 differs from the stored one"
+        if row.get("arrays_sha256") and file_sha256(path) != row["arrays_sha256"]:
+            return f"arrays file {row['arrays']}: sha256 differs from the stored one"
         try:
             with h5py.File(path, "r") as f:
                 g = f["rve"]
@@ -373,8 +370,7 @@ class Store:
         for row in self.results():
             if row.get("arrays_sha256") or self.verify_row(row) is not None:
                 continue
-            with self.arrays_path(row).open("rb") as f:
-                checksum = hashlib.file_digest(f, "sha256").hexdigest()
+            checksum = file_sha256(self.arrays_path(row))
             with self.transaction() as c:
                 c.execute("UPDATE results SET arrays_sha256 = ? WHERE key = ?",
                           (checksum, row["key"]))
@@ -418,9 +414,14 @@ class Store:
 
 
 def _sha(text: str) -> str:
-    import hashlib
-
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    """sha256 (hex) of a file's bytes, read in chunks: the checksum the results table keeps
+    of each arrays file."""
+    with Path(path).open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def _code_version() -> str:
