@@ -47,13 +47,26 @@ def test_the_approach_ends_at_its_trigger_and_restores_the_wall_speed():
     assert approach(sim, 0.1, 0.35) == 0
 
 
-def test_the_trigger_stays_a_margin_above_the_target():
+def test_the_trigger_stays_a_margin_above_the_target(monkeypatch):
     """For a target of 0.18 the approach ends at 0.28 box porosity, not at the default
-    0.23, which would lie past jamming (the stop comes at about target + 0.01)."""
+    0.23, which would lie past jamming (the stop comes at about target + 0.01). The box
+    porosity is read where the approach hands back to the method's speed."""
+    import grainheat.services.rve.protocol as protocol_module
+
+    ended = []
+
+    def recorded(sim, speed, box_porosity, progress=None):
+        steps = approach(sim, speed, box_porosity, progress)
+        ended.append(sim.box_porosity())
+        return steps
+
+    monkeypatch.setattr(protocol_module, "approach", recorded)
     protocol = FAST.model_copy(update={"approach_speed": 0.1})
     result = run_rve(RveSpec(particles=60, porosity=0.18, seed=4, protocol=protocol))
     assert 0.18 <= result.porosity_at_stop <= 0.18 + protocol.porosity_tolerance
-    assert max(protocol.approach_porosity, 0.18 + APPROACH_MARGIN) == pytest.approx(0.28)
+    assert protocol.approach_porosity < 0.18 + APPROACH_MARGIN  # the margin decides here
+    # one fast step moves a wall ~1e-6 m: the box porosity lands within 1e-4 below 0.28
+    assert len(ended) == 1 and 0.28 - 1e-4 <= ended[0] <= 0.28
 
 
 def test_approach_speed_none_is_the_spec_protocol():
