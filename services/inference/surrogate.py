@@ -62,7 +62,7 @@ class Surrogate:
 
         self.path = Path(path)
         self.card = load_card(self.path)
-        self.region = _region(self.card)
+        self.region = ValidityRegion.from_card(self.card)
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
@@ -190,24 +190,6 @@ class Surrogate:
         if not self._run(points.astype(np.float32)).min() > 0:
             raise ModelFileError(f"{self.path}: the model answers K̃ ≤ 0 inside its validity "
                                  "region; refused")
-
-
-def _region(card: dict) -> ValidityRegion:
-    """The card's validity region, refused unless it is a proper, finite polygon."""
-    try:
-        region = ValidityRegion.from_card(card)
-        hull = np.asarray(region.hull, dtype=np.float64)
-    except (KeyError, TypeError, ValueError):
-        raise ModelFileError("the card's validity region is malformed") from None
-    if hull.ndim != 2 or hull.shape[0] < 3 or hull.shape[1] != 2 \
-            or not np.all(np.isfinite(hull)):
-        raise ModelFileError("the card's validity region needs ≥ 3 finite (η, f) vertices")
-    x, y = hull[:, 0], hull[:, 1]
-    area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-    if not area > 0:
-        raise ModelFileError(f"the card's validity hull is empty or not counter-clockwise "
-                             f"(signed area {area:.3g})")
-    return region
 
 
 def principal_frame(fabric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -52,8 +52,24 @@ class ValidityRegion:
 
     @classmethod
     def from_card(cls, card: dict) -> ValidityRegion:
-        v = card["validity"]
-        return cls(np.array(v["box_min"]), np.array(v["box_max"]), np.array(v["hull"]))
+        """The card's region; :class:`ModelFileError` unless its hull is a proper polygon:
+        at least 3 finite (η, f) vertices, counter-clockwise, of positive area."""
+        try:
+            v = card["validity"]
+            region = cls(np.array(v["box_min"]), np.array(v["box_max"]),
+                         np.asarray(v["hull"], dtype=np.float64))
+        except (KeyError, TypeError, ValueError):
+            raise ModelFileError("the card's validity region is malformed") from None
+        hull = region.hull
+        if hull.ndim != 2 or hull.shape[0] < 3 or hull.shape[1] != 2 \
+                or not np.all(np.isfinite(hull)):
+            raise ModelFileError("the card's validity region needs ≥ 3 finite (η, f) vertices")
+        x, y = hull[:, 0], hull[:, 1]
+        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))  # shoelace
+        if not area > 0:
+            raise ModelFileError(f"the card's validity hull is empty or not counter-clockwise "
+                                 f"(signed area {area:.3g})")
+        return region
 
     def to_json(self) -> dict:
         return {"box_min": self.box_min.tolist(), "box_max": self.box_max.tolist(),
