@@ -18,7 +18,7 @@ from tenacity import (
     wait_exponential,
 )
 
-from grainheat.services.inference.schemas import BINARY, decode_binary
+from grainheat.services.inference.schemas import BINARY, DEFAULT_MODE, decode_binary
 
 RETRYABLE = (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError,
              httpx.ConnectTimeout)
@@ -112,7 +112,7 @@ class ConductivityClient:
         retrying = Retrying(**_retry_policy(self.retries, self.backoff))
         return retrying(self.http.request, method, url, **kwargs)
 
-    def conductivity(self, porosity, fabric, k, outside: str = "clamp") -> Answer:
+    def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE) -> Answer:
         """K for each item: ``fabric`` is f [n] or (Fxx, Fyy, Fxy) [n, 3]; k scalar or [n]."""
         kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
         return _answer(self._send("POST", "/v1/conductivity", **kwargs), n)
@@ -152,6 +152,6 @@ class AsyncConductivityClient:
         retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff))
         return await retrying(self.http.request, method, url, **kwargs)
 
-    async def conductivity(self, porosity, fabric, k, outside: str = "clamp") -> Answer:
+    async def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE) -> Answer:
         kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
         return _answer(await self._send("POST", "/v1/conductivity", **kwargs), n)

@@ -49,6 +49,6 @@ def scale_diagonal(kt: np.ndarray, k: np.ndarray, out: np.ndarray) -> float:
 def within(values: np.ndarray, low: float, high: float) -> bool:
     """Every value finite and low < v < high (NaN and ±inf fail)."""
     for v in values:
-        if not (low < v < high and np.isfinite(v)):
+        if not low < v < high:  # NaN fails every comparison, ±inf the bounds
             return False
     return True

@@ -148,3 +148,15 @@ def test_mismatched_columns_are_refused_before_the_kernels(surrogate):
         surrogate.conductivity([0.13, 0.14], [0.0], 100.0)
     with pytest.raises(ValueError, match="conductivities"):
         surrogate.conductivity([0.13, 0.14], [0.0, 0.0], [100.0, 90.0, 80.0])
+
+
+def test_the_schema_spells_the_surrogates_modes_and_default():
+    """schemas.py restates the policies as a typing Literal (mypy needs the words): they
+    must be the surrogate's MODES, with its DEFAULT_MODE as the request's default."""
+    from typing import get_args
+
+    from grainheat.services.inference.schemas import ConductivityRequest, Outside
+    from grainheat.services.inference.surrogate import DEFAULT_MODE, MODES
+
+    assert set(get_args(Outside)) == set(MODES)
+    assert ConductivityRequest.model_fields["outside"].default == DEFAULT_MODE
