@@ -35,8 +35,9 @@ def main() -> None:
            for k in ("compression", "relaxation", "homogenization", "total")}
     steps = statistics.median(r["steps"]["compression"] + r["steps"]["relaxation"] for r in runs)
     out = {"one_rve_500": med, "steps": steps, "seeds": args.seeds}
-    lines = [f"500 disks, target η = 0.13, isotropic, SPEC §1 material, dt = "
-             f"{runs[0]['time_step_s']:.3g} s; median of {args.seeds} seeds, one core:", "",
+    lines = [f"500 disks, target η = 0.13, isotropic, method §1 material (docs/method.md), "
+             f"the method's protocol, dt = {runs[0]['time_step_s']:.3g} s; median of "
+             f"{args.seeds} seeds, one core:", "",
              "| phase | wall time (s) |", "|---|---|"]
     lines += [f"| {k} | {v:.2f} |" for k, v in med.items()]
     lines.append(f"\n{steps:.0f} steps in all; goal ≤ 10 s (the anchor notes LAMMPS needs about "
