@@ -94,9 +94,11 @@ def test_a_tolerance_sends_fewer_cells_and_moves_the_answer_little():
     costs = loose["coupling"]["online_updates"]
     assert costs["count"] == 60 - 1 and costs["with_cells_sent"] < costs["count"]
     for name in ("low", "high"):
-        for t in ("300", "600"):  # η off by ≤ 0.005: K off by ~2 %, T by a fraction of a K
+        # η off by ≤ 0.005: K off by ~2 %, T by a fraction of a K (at most 0.27 K measured;
+        # 0.5 K leaves twice that, where 1 K let a 4× worse coupling pass)
+        for t in ("300", "600"):
             assert loose["probes_k"][name][t] == pytest.approx(exact["probes_k"][name][t],
-                                                               abs=1.0)
+                                                               abs=0.5)
 
 
 def test_the_shipped_compaction_scene_through_the_real_service():
