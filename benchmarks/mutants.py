@@ -124,7 +124,7 @@ MUTANTS = [
            'f.create_dataset("radius", data=packing.radius.astype("f4"), **gz)',
            ("tests/validation/test_packing.py",), "packing radii stored in float32"),
     # ---- surrogate and its validity region
-    Mutant("surrogate", "services/training/card.py",
+    Mutant("surrogate", "services/contracts/card.py",
            "return np.all(p @ normal.T >= offset - tolerance, axis=1)",
            "return np.all((p >= self.box_min) & (p <= self.box_max), axis=1)",
            ("tests/training/test_validity_region.py",), "validity region = its bounding box"),

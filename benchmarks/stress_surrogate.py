@@ -22,10 +22,10 @@ import numpy as np
 from _tables import replace_section
 
 from grainheat.clients.api.client import ApiError, ConductivityClient
+from grainheat.services.contracts.card import ValidityRegion
 from grainheat.services.inference.cli import choose_model
 from grainheat.services.inference.launch import start_service, stop_service
 from grainheat.services.inference.surrogate import MODES, Surrogate
-from grainheat.services.training.card import ValidityRegion
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURE = ROOT / "docs" / "figures" / "stress_surrogate.png"

@@ -17,8 +17,8 @@ from _tables import replace_section
 
 from grainheat.db.export import dataset
 from grainheat.db.store import Store, default_db_path
+from grainheat.services.contracts.card import load_card
 from grainheat.services.training.baselines import DelaunayLinear, Quadratic
-from grainheat.services.training.card import load_card
 from grainheat.services.training.dataset import r_squared, rmse, split_by_rve
 from grainheat.services.training.inference_free import onnx_predictor
 

@@ -25,16 +25,11 @@ from pathlib import Path
 
 import h5py
 
-from grainheat.services.cli_common import LEASE_S  # the default lease of a job, s
+from grainheat.services.contracts.limits import LEASE_S  # the default lease of a job, s
+from grainheat.services.contracts.result_row import RESULT_COLUMNS, ResultRow
 
 from .h5 import write_rve
 from .schema import migrate
-
-RESULT_COLUMNS = ("porosity", "porosity_at_stop", "fxx", "fyy", "fxy", "f", "kxx", "kyy", "kxy",
-                  "particles", "internal", "contacts", "considered", "hull_area",
-                  "steps_compression", "steps_relaxation", "converged", "kinetic_ratio",
-                  "unbalanced_ratio", "time_step", "wall_time", "code_version")
-
 
 
 class StoreError(ValueError):
@@ -235,21 +230,7 @@ class Store:
                 write_rve(f, "rve", result)
             checksum = file_sha256(partial)
             s = result.summary()
-            values = {
-                "porosity": s["porosity"], "porosity_at_stop": s["porosity_at_stop"],
-                "fxx": s["fabric"]["xx"], "fyy": s["fabric"]["yy"], "fxy": s["fabric"]["xy"],
-                "f": s["f"], "kxx": s["conductivity_dimensionless"]["xx"],
-                "kyy": s["conductivity_dimensionless"]["yy"],
-                "kxy": s["conductivity_dimensionless"]["xy"],
-                "particles": s["counts"]["particles"], "internal": s["counts"]["internal"],
-                "contacts": s["counts"]["contacts"], "considered": s["counts"]["considered"],
-                "hull_area": s["hull_area_m2"], "steps_compression": s["steps"]["compression"],
-                "steps_relaxation": s["steps"]["relaxation"], "converged": int(s["converged"]),
-                "kinetic_ratio": s["equilibrium"]["kinetic_ratio"],
-                "unbalanced_ratio": s["equilibrium"]["unbalanced_ratio"],
-                "time_step": s["time_step_s"], "wall_time": s["wall_time_s"]["total"],
-                "code_version": _code_version(),
-            }
+            row = ResultRow.from_summary(s, _code_version())
             cols = ", ".join(("key", *RESULT_COLUMNS, "arrays", "summary", "created",
                               "arrays_sha256"))
             marks = ", ".join("?" * (len(RESULT_COLUMNS) + 5))
@@ -264,13 +245,13 @@ class Store:
                         return False
                 os.replace(partial, self.arrays_dir / name)
                 c.execute(f"INSERT OR REPLACE INTO results ({cols}) VALUES ({marks})",
-                          (key, *[values[k] for k in RESULT_COLUMNS],
+                          (key, *row.values(),
                            f"{self.arrays_dir.name}/{name}", json.dumps(s, default=float), now,
                            checksum))
                 c.execute("UPDATE jobs SET status = 'done', finished = ?, wall_time = ?, "
                           "error = NULL, failure_kind = NULL, lease_token = NULL, "
                           "lease_expires = NULL WHERE key = ?",
-                          (now, values["wall_time"], key))
+                          (now, row.wall_time, key))
                 c.execute("UPDATE attempts SET finished = ?, outcome = 'done' WHERE token = ?",
                           (now, token))
             return True

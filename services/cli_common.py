@@ -3,16 +3,6 @@ from __future__ import annotations
 
 import argparse
 
-# Defaults that commands state in --help, here so that registering a command imports
-# nothing heavy (the modules that use them import them from here).
-MAX_PARTICLES = 20_000  # default cap on disks per RVE (--max-particles); the validation box
-                        # of docs/method.md is 13 500
-MAX_SPECS = 10_000      # default cap on a campaign's RVEs (`campaign plan --max-specs`)
-LEASE_S = 30.0          # default lease of a running job, s; renewed every LEASE_S / 4
-MAX_CELLS = 1_000_000   # defaults of `fvm run --max-cells / --max-steps / --max-memory`
-MAX_STEPS = 1_000_000
-MAX_MEMORY_GIB = 8.0
-
 
 def add_json_flag(parser: argparse.ArgumentParser) -> None:
     """``--json``: print one JSON object on stdout and nothing else (DESIGN, Contracts)."""

@@ -18,7 +18,7 @@ from tenacity import (
     wait_exponential,
 )
 
-from grainheat.services.inference.schemas import BINARY, DEFAULT_MODE, decode_binary
+from grainheat.services.contracts.wire import BINARY, DEFAULT_MODE, decode_binary
 
 RETRYABLE = (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError,
              httpx.ConnectTimeout)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction) -> None:
-    from grainheat.services.cli_common import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS, add_json_flag
+    from grainheat.services.cli_common import add_json_flag
+    from grainheat.services.contracts.limits import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS
 
     fvm = sub.add_parser("fvm", help="macroscale finite volumes").add_subparsers(
         dest="fvm_command", required=True, metavar="FVM_COMMAND")

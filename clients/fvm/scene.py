@@ -45,7 +45,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from grainheat.services.cli_common import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS  # fvm run's limits
+from grainheat.services.contracts.limits import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS  # fvm run's
 
 from .coupling import FieldProvider, Microstructure, OnlineCoupling
 from .grid import Grid

@@ -12,9 +12,7 @@ from typing import Any, TypeVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-
-class ParameterError(ValueError):
-    """A parameter is out of its allowed range; the message names the field and the range."""
+from ..contracts.errors import ParameterError, describe_validation_error
 
 
 class _Frozen(BaseModel):
@@ -113,27 +111,3 @@ def validated(model: type[T], **values: Any) -> T:
         return model(**values)
     except ValidationError as err:
         raise ParameterError(describe_validation_error(model, err)) from None
-
-
-def describe_validation_error(model: type[BaseModel], err: ValidationError) -> str:
-    """One line per bad field: ``Model.field: allowed range (got value)``."""
-    lines = []
-    for e in err.errors():
-        field = ".".join(str(p) for p in e["loc"]) or "(model)"
-        info = model.model_fields.get(str(e["loc"][0])) if e["loc"] else None
-        allowed = _allowed_range(info) if info is not None else ""
-        got = e.get("input")
-        msg = e["msg"].removeprefix("Value error, ")
-        desc = f" [{info.description}]" if info is not None and info.description else ""
-        lines.append(f"{model.__name__}.{field}: {msg}{allowed} (got {got!r}){desc}")
-    return "; ".join(lines)
-
-
-def _allowed_range(info: Any) -> str:
-    bounds = []
-    for m in info.metadata:
-        for name, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
-            value = getattr(m, name, None)
-            if value is not None:
-                bounds.append(f"{sym} {value}")
-    return f"; allowed: {' and '.join(bounds)}, finite" if bounds else ""

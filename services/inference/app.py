@@ -28,7 +28,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.routing import APIRoute
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ..training.card import card_digest
+from ..contracts.card import card_digest
 from .metrics import Metrics
 from .model_holder import ModelHolder
 from .route import PATH, ConductivityRoute

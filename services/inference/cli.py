@@ -59,7 +59,7 @@ def cmd_serve(args: argparse.Namespace) -> dict:
 
     from pydantic import ValidationError
 
-    from grainheat.services.dem.params import ParameterError, describe_validation_error
+    from grainheat.services.contracts.errors import ParameterError, describe_validation_error
 
     try:
         import uvicorn

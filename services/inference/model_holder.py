@@ -10,7 +10,7 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
-from ..training.card import ModelFileError
+from ..contracts.card import ModelFileError
 from .surrogate import Surrogate
 
 

@@ -21,15 +21,9 @@ from collections.abc import Callable
 import numpy as np
 import orjson
 
+from ..contracts.wire import BINARY, encode_binary
 from .metrics import Metrics
-from .schemas import (
-    BINARY,
-    InputError,
-    encode_binary,
-    most_commas,
-    parse_binary,
-    parse_json,
-)
+from .schemas import InputError, most_commas, parse_binary, parse_json
 from .settings import ServiceSettings
 from .surrogate import NonPhysicalError, OutsideValidityError, Surrogate
 

@@ -11,26 +11,24 @@ JSON (``application/json``), columnar::
 answer ``{"kxx": [...], "kyy": [...], "kxy": [...], "inside": [bool, ...], "model_sha256": ...}``
 with K in W/(m·K).
 
-Binary (``application/x-grainheat-columns``): the body is the columns one after the other,
-each ``n`` little-endian float64 values; headers ``X-Grainheat-Items: n`` and
-``X-Grainheat-Columns``: a comma-separated subset in that order of ``porosity, fabric`` or
-``porosity, fabric_xx, fabric_yy, fabric_xy``, then ``conductivity`` (n values, or 1 for the
-whole batch); ``X-Grainheat-Outside`` optional. The answer has the same content type, columns
-``kxx, kyy, kxy`` (float64) then ``inside`` (n bytes, 0/1), and echoes the headers.
+Binary (``application/x-grainheat-columns``; layout in ``contracts/wire.py``): the body is
+the columns one after the other, each ``n`` little-endian float64 values; headers
+``X-Grainheat-Items: n`` and ``X-Grainheat-Columns``: a comma-separated subset in that order of
+``porosity, fabric`` or ``porosity, fabric_xx, fabric_yy, fabric_xy``, then ``conductivity``
+(n values, or 1 for the whole batch); ``X-Grainheat-Outside`` optional. The answer has the
+same content type, columns ``kxx, kyy, kxy`` (float64) then ``inside`` (n bytes, 0/1), and
+echoes the headers.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ..contracts.wire import DEFAULT_MODE, MODES, REQUEST_LAYOUTS, Outside
 from .kernels import within
-from .surrogate import DEFAULT_MODE, MODES
 
-BINARY = "application/x-grainheat-columns"
-Outside = Literal["clamp", "reject", "extrapolate"]
 OUTSIDE_DOC = ("what to do with items outside the validity region: clamp (the default: project "
                "(η, f) onto the region and answer there), reject (422 naming the items) or "
                "extrapolate (answer at the point itself; 422 where the network leaves the "
@@ -169,8 +167,7 @@ def parse_binary(body: bytes, headers, max_items: int) -> Batch:
     if n > max_items:
         raise InputError(f"the batch has {n} items, above the limit of {max_items}", 413)
     columns = [c.strip() for c in headers.get("x-grainheat-columns", "").split(",") if c.strip()]
-    layouts = (["porosity", "fabric", "conductivity"],
-               ["porosity", "fabric_xx", "fabric_yy", "fabric_xy", "conductivity"])
+    layouts = [list(layout) for layout in REQUEST_LAYOUTS]
     if columns not in layouts:
         raise InputError(f"X-Grainheat-Columns: must be {','.join(layouts[0])} or "
                          f"{','.join(layouts[1])}, got {','.join(columns) or 'nothing'}", 400)
@@ -188,15 +185,3 @@ def parse_binary(body: bytes, headers, max_items: int) -> Batch:
               if "fabric_xx" in cols else None)
     return validate(cols["porosity"], cols.get("fabric"), tensor, k,
                     headers.get("x-grainheat-outside", DEFAULT_MODE), max_items)
-
-
-def encode_binary(tensor: np.ndarray, inside: np.ndarray) -> bytes:
-    t = np.ascontiguousarray(tensor.T, dtype="<f8")
-    return t.tobytes() + np.asarray(inside, dtype=np.uint8).tobytes()
-
-
-def decode_binary(body: bytes, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(K [n, 3], inside [n]) from a binary answer."""
-    values = np.frombuffer(body[: 24 * n], dtype="<f8").reshape(3, n).T
-    inside = np.frombuffer(body[24 * n: 25 * n], dtype=np.uint8).astype(bool)
-    return values, inside

@@ -23,11 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..training.card import ModelFileError, ValidityRegion, load_card
+from ..contracts.card import ModelFileError, ValidityRegion, load_card
+from ..contracts.wire import DEFAULT_MODE, MODES
 from .kernels import pack_inputs, scale_diagonal
-
-MODES = ("clamp", "reject", "extrapolate")
-DEFAULT_MODE = "clamp"
 
 
 class OutsideValidityError(ValueError):

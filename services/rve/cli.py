@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grainheat.services.cli_common import MAX_PARTICLES
+from grainheat.services.contracts.limits import MAX_PARTICLES
 
 from .runner import make_spec, run_with_bar, write_files
 

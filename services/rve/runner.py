@@ -9,7 +9,7 @@ def make_spec(**values):
     """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError`."""
     from pydantic import ValidationError
 
-    from ..dem.params import ParameterError, describe_validation_error
+    from ..contracts.errors import ParameterError, describe_validation_error
     from .protocol import RveSpec
 
     try:

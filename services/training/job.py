@@ -11,7 +11,7 @@ import numpy as np
 from grainheat.db.export import dataset, dataset_hash
 from grainheat.db.store import Store
 
-from .card import ValidityRegion, probe_points, write_card
+from ..contracts.card import ValidityRegion, probe_points, write_card
 from .dataset import split_by_rve
 
 MODEL_NAME = "surrogate.onnx"
@@ -63,7 +63,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
         "code_version": {"rve": CODE_VERSION, "training": "train-1"},
     }
     path = write_card(model_path, card)
-    from .card import load_card
+    from ..contracts.card import load_card
 
     card = load_card(model_path)
     # the file is recorded relative to the database's folder, so the record travels with it

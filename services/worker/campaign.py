@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ..cli_common import MAX_PARTICLES, MAX_SPECS
+from ..contracts.limits import MAX_PARTICLES, MAX_SPECS
 from ..dem.params import Material, SizeDistribution
 from ..rve.protocol import ProtocolSettings, RveSpec
 

@@ -10,7 +10,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.services.cli_common import LEASE_S, MAX_PARTICLES, MAX_SPECS, add_json_flag
+    from grainheat.services.cli_common import add_json_flag
+    from grainheat.services.contracts.limits import LEASE_S, MAX_PARTICLES, MAX_SPECS
 
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")

@@ -22,6 +22,7 @@ import httpx
 import numpy as np
 import pytest
 
+from grainheat.services.contracts.card import ModelFileError, card_digest, card_path
 from grainheat.services.inference.launch import start_service, stop_service
 from grainheat.services.inference.surrogate import (
     MODES,
@@ -30,7 +31,6 @@ from grainheat.services.inference.surrogate import (
     Surrogate,
     default_model_path,
 )
-from grainheat.services.training.card import ModelFileError, card_digest, card_path
 
 from .conftest import running_server
 
@@ -298,7 +298,7 @@ def _negative_model(folder: Path) -> Path:
     card = json.loads(card_path(model).read_text())
     points = np.asarray(card["probes"]["points"], dtype=np.float32)
     card["probes"]["outputs"] = (-1.0 - points).astype(float).tolist()
-    from grainheat.services.training.card import write_card
+    from grainheat.services.contracts.card import write_card
 
     write_card(model, {k: v for k, v in card.items() if k not in ("sha256", "card_sha256")})
     return model

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from grainheat.clients.fvm.coupling import Microstructure, OnnxProvider
+from grainheat.services.contracts.card import ModelFileError
 from grainheat.services.inference.surrogate import (
     NonPhysicalError,
     OutsideValidityError,
@@ -14,7 +15,6 @@ from grainheat.services.inference.surrogate import (
     default_model_path,
     principal_frame,
 )
-from grainheat.services.training.card import ModelFileError
 
 MODEL = default_model_path()
 

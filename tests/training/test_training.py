@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from grainheat.services.training.card import (
+from grainheat.services.contracts.card import (
     ModelFileError,
     ValidityRegion,
     load_card,
@@ -102,7 +102,7 @@ def test_network_learns_a_known_smooth_function_and_exports_with_parity(tmp_path
 
 
 def test_inference_side_imports_no_torch():
-    code = ("import sys, grainheat.services.training.card, "
+    code = ("import sys, grainheat.services.contracts.card, "
             "grainheat.services.training.inference_free, grainheat.db.store; "
             "print(json.dumps('torch' in sys.modules))")
     out = subprocess.run([sys.executable, "-c", "import json; " + code], capture_output=True,

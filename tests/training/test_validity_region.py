@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from grainheat.services.training.card import ValidityRegion
+from grainheat.services.contracts.card import ValidityRegion
 
 # a right triangle: its bounding box is the unit square, half of which lies outside it
 TRIANGLE = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.2, 0.2], [0.1, 0.5]])

@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None):
     """The default (paper) spec, or a smaller box of the same shape and box porosity."""
-    from grainheat.services.dem.params import ParameterError
+    from grainheat.services.contracts.errors import ParameterError
 
     from .packing import PackingSpec
 
@@ -101,7 +101,7 @@ class StepBar:
 def cmd_validate(args: argparse.Namespace) -> dict:
     import logging
 
-    from grainheat.services.dem.params import ParameterError
+    from grainheat.services.contracts.errors import ParameterError
     from grainheat.services.inference.cli import choose_model
 
     from .packing import (

@@ -174,8 +174,8 @@ def _service_conductivity(url: str):
 
 def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool,
                               progress) -> tuple[list[dict], list[dict], list[dict]]:
+    from grainheat.services.contracts.card import load_card
     from grainheat.services.inference.launch import start_service, stop_service
-    from grainheat.services.training.card import load_card
 
     from .scene import ValidationSettings, direct_conductivity
 
