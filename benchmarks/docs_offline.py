@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from grainheat.services.inference.launch import start_service, stop_service
-from grainheat.services.inference.surrogate import default_model_path
+from grainheat.services.inference.registry import default_model_path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "figures" / "service_docs_offline.png"

@@ -19,7 +19,7 @@ from _tables import replace_section
 
 from grainheat.clients.fvm.scene import Scene, run_scene
 from grainheat.services.inference.launch import start_service, stop_service
-from grainheat.services.inference.surrogate import default_model_path
+from grainheat.services.inference.registry import default_model_path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "clients" / "scenes"

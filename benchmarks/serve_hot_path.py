@@ -15,9 +15,9 @@ import orjson
 
 from grainheat.services.inference.app import create_app
 from grainheat.services.inference.model_holder import ModelHolder
+from grainheat.services.inference.registry import default_model_path
 from grainheat.services.inference.schemas import ConductivityRequest
 from grainheat.services.inference.settings import ServiceSettings
-from grainheat.services.inference.surrogate import default_model_path
 
 
 def best(fn, repeats: int = 7) -> float:

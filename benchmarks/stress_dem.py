@@ -147,8 +147,8 @@ def overlap_sweep() -> list[dict]:
 
 
 def heat_sweep() -> list[dict]:
-    from grainheat.clients.scenes.validation.heat import active_disks
     from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
+    from grainheat.services.rve.heating import active_disks
     from grainheat.services.rve.protocol import RveSpec, run_rve
 
     res = run_rve(RveSpec(particles=200, porosity=0.14, seed=1))

@@ -202,8 +202,8 @@ def drain(stream, lines: list) -> None:
 def run(seconds: float, clients: int, bad_share: float) -> dict:
     import httpx
 
-    from grainheat.services.inference.cli import choose_model
     from grainheat.services.inference.launch import start_service, stop_service
+    from grainheat.services.inference.registry import choose_model
 
     began = time.time()
     proc, url = start_service(choose_model(None, None), "--max-items", str(MAX_ITEMS),

@@ -23,8 +23,8 @@ from _tables import replace_section
 
 from grainheat.clients.api.client import ApiError, ConductivityClient
 from grainheat.services.contracts.card import ValidityRegion
-from grainheat.services.inference.cli import choose_model
 from grainheat.services.inference.launch import start_service, stop_service
+from grainheat.services.inference.registry import choose_model
 from grainheat.services.inference.surrogate import MODES, Surrogate
 
 ROOT = Path(__file__).resolve().parents[1]

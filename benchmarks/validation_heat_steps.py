@@ -20,15 +20,15 @@ import numpy as np
 from _tables import replace_section
 
 from grainheat.clients.fvm.grid import Grid
-from grainheat.clients.scenes.validation.heat import (
+from grainheat.clients.scenes.validation.sampling import CellSampler
+from grainheat.clients.scenes.validation.scene import OUTPUT_TIMES, ValidationSettings, probe_points
+from grainheat.services.rve.heating import (
     DEFAULT_STEPS,
     heated_graph,
     solve_heat,
     solve_heat_adaptive,
 )
-from grainheat.clients.scenes.validation.packing import default_packing_path, load_packing
-from grainheat.clients.scenes.validation.sampling import CellSampler
-from grainheat.clients.scenes.validation.scene import OUTPUT_TIMES, ValidationSettings, probe_points
+from grainheat.services.rve.packing import default_packing_path, load_packing
 
 ROOT = Path(__file__).resolve().parents[1]
 CANDIDATES = {

@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 from _tables import replace_section
 
-from grainheat.clients.scenes.validation.packing import (
+from grainheat.clients.scenes.validation.scene import ValidationSettings, run_validation
+from grainheat.services.inference.registry import default_model_path
+from grainheat.services.rve.packing import (
     PackingSpec,
     load_packing,
     make_packing,
     save_packing,
 )
-from grainheat.clients.scenes.validation.scene import ValidationSettings, run_validation
-from grainheat.services.inference.surrogate import default_model_path
 from grainheat.services.rve.subregions import homogenize_subregions
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,7 +11,7 @@ import logging
 import sys
 from collections.abc import Callable
 
-from grainheat.services.cli_common import add_json_flag  # noqa: F401  (re-exported)
+from grainheat.services.cli_common import jsonable
 
 Command = Callable[[argparse.Namespace], dict]
 
@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.clients.fvm import cli as fvm_cli
     from grainheat.clients.scenes import bed_map, uniform_bed
     from grainheat.clients.scenes.validation import cli as validation_cli
+    from grainheat.clients.studies import cli as studies_cli
     from grainheat.db import cli as db_cli
     from grainheat.services.inference import cli as inference_cli
     from grainheat.services.rve import cli as rve_cli
@@ -33,13 +34,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logs on stderr")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     rve_cli.register(sub)
+    studies_cli.register(sub)
     bench = sub.add_parser("bench", help="benchmarks").add_subparsers(
         dest="bench_command", required=True, metavar="BENCH")
     rve_cli.register_bench(bench)
     fvm_cli.register(sub, bench)
     bed_map.register(uniform_bed.register(sub))
     validation_cli.register(sub)
-    validation_cli.register_bench(bench)
+    studies_cli.register_bench(bench)
     worker_cli.register(sub)
     db_cli.register(sub)
     training_cli.register(sub)
@@ -88,13 +90,6 @@ def main(argv: list[str] | None = None) -> int:
     else:  # a command may register a summary of its own (``set_defaults(human=...)``)
         print((getattr(args, "human", None) or format_human)(result))
     return getattr(result, "exit_code", 0)  # a Report (services.cli_common) sets its own
-
-
-def jsonable(value):
-    """``json.dumps`` default: numpy arrays and scalars as lists and numbers."""
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    raise TypeError(f"not JSON serializable: {type(value)}")
 
 
 def format_human(result: dict, indent: int = 0) -> str:

@@ -4,6 +4,13 @@ from __future__ import annotations
 import argparse
 
 
+def jsonable(value):
+    """``json.dumps`` default: numpy arrays and scalars as lists and numbers."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serializable: {type(value)}")
+
+
 def add_json_flag(parser: argparse.ArgumentParser) -> None:
     """``--json``: print one JSON object on stdout and nothing else (DESIGN, Contracts)."""
     parser.add_argument("--json", action="store_true",

@@ -72,7 +72,8 @@ def _best_median(fn, count: int) -> float:
 def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int = 4) -> dict:
     import httpx
 
-    from grainheat.services.inference.surrogate import Surrogate, default_model_path
+    from grainheat.services.inference.registry import default_model_path
+    from grainheat.services.inference.surrogate import Surrogate
 
     from .client import ConductivityClient
 

@@ -389,7 +389,7 @@ def microstructure_of(spec: MicrostructureSpec, grid: Grid, k: float, base: Path
 
 def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
     if spec.provider == "onnx":
-        from grainheat.services.inference.surrogate import default_model_path
+        from grainheat.services.inference.registry import default_model_path
 
         from .coupling import OnnxProvider
 

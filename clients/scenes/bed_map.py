@@ -69,7 +69,7 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
     )
     from grainheat.db.export import dataset
     from grainheat.db.store import Store, default_db_path
-    from grainheat.services.inference.surrogate import default_model_path
+    from grainheat.services.inference.registry import default_model_path
 
     t0 = time.perf_counter()
     db = args.db or default_db_path()

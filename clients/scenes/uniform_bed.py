@@ -58,7 +58,7 @@ def cmd_uniform_bed(args: argparse.Namespace) -> dict:
         "conductivity": ConductivitySpec(provider="field", **tensor)})
     fvm = run_scene(scene, base, args.out / "fvm" if args.out else None)
     result = {"rve": rve.summary(), "conductivity_w_per_m_k": tensor, "fvm": fvm}
-    from grainheat.services.inference.surrogate import default_model_path
+    from grainheat.services.inference.registry import default_model_path
 
     if default_model_path().exists():
         ml_scene = scene.model_copy(update={"conductivity": ConductivitySpec(provider="onnx")})

@@ -29,10 +29,11 @@ from fastapi.routing import APIRoute
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..contracts.card import card_digest
+from ..contracts.wire import BINARY
 from .metrics import Metrics
 from .model_holder import ModelHolder
 from .route import PATH, ConductivityRoute
-from .schemas import BINARY, ConductivityRequest, ConductivityResponse, describe
+from .schemas import ConductivityRequest, ConductivityResponse, describe
 from .settings import ServiceSettings
 
 log = logging.getLogger(__name__)

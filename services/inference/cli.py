@@ -31,29 +31,6 @@ def register(sub: argparse._SubParsersAction) -> None:
             p.add_argument(flag, type=kind, default=None, help=text)
 
 
-def choose_model(model: Path | None, db: Path | None) -> Path:
-    if model is not None:
-        return model
-    from grainheat.db.store import default_db_path
-
-    path = Path(db or default_db_path())
-    if path.exists():
-        import sqlite3
-
-        from .registry import registered_models
-
-        try:  # read-only: serving never creates or changes a database
-            rows = registered_models(path)
-        except sqlite3.Error:
-            rows = []
-        for row in rows:  # newest first
-            if row["file"].exists():
-                return row["file"]
-    from .surrogate import default_model_path
-
-    return default_model_path()
-
-
 def cmd_serve(args: argparse.Namespace) -> dict:
     import logging
 
@@ -72,6 +49,7 @@ def cmd_serve(args: argparse.Namespace) -> dict:
                              "pip install 'grainheat[serve]'") from None
 
     from .flags import TUNABLE
+    from .registry import choose_model
 
     given = {name: getattr(args, name) for name in TUNABLE if getattr(args, name) is not None}
     try:

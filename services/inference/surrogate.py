@@ -196,10 +196,3 @@ def principal_frame(fabric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     half = 0.5 * (fxx - fyy)
     radius = np.hypot(half, fxy)
     return 2.0 * radius, 0.5 * np.arctan2(fxy, half)
-
-
-def default_model_path() -> Path:
-    """The shipped model (db/data/surrogate.onnx)."""
-    from grainheat.db.store import default_db_path
-
-    return default_db_path().parent / "surrogate.onnx"

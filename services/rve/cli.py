@@ -1,4 +1,4 @@
-"""``grainheat rve`` (one RVE) and ``grainheat study representativeness``."""
+"""``grainheat rve`` (one RVE), ``bench dem`` and ``bench heat``."""
 from __future__ import annotations
 
 import argparse
@@ -6,7 +6,7 @@ from pathlib import Path
 
 from grainheat.services.contracts.limits import MAX_PARTICLES
 
-from .runner import make_spec, run_with_bar, write_files
+from .runner import run_with_bar, write_files
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,22 +27,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json_flag(p)
     p.set_defaults(func=cmd_rve)
 
-    study = sub.add_parser("study", help="parameter studies").add_subparsers(
-        dest="study_command", required=True, metavar="STUDY")
-    s = study.add_parser("representativeness",
-                         help="volumetric K and rose diagrams versus particles per RVE")
-    s.add_argument("--particles", type=int, nargs="+",
-                   default=[100, 200, 300, 500, 750, 1000, 1500])
-    s.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
-                   help=f"refuse more disks than this (default {MAX_PARTICLES})")
-    s.add_argument("--seeds", type=int, default=10, help="seeds per N (default 10)")
-    s.add_argument("--porosity", type=float, default=0.13)
-    s.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    s.add_argument("--out", type=Path, default=Path("docs/figures"),
-                   help="folder for representativeness.{json,md} and the figures")
-    add_json_flag(s)
-    s.set_defaults(func=cmd_representativeness)
-
 
 def cmd_rve(args: argparse.Namespace) -> dict:
     from grainheat.services.cli_common import check_limit, check_out_folder
@@ -54,23 +38,6 @@ def cmd_rve(args: argparse.Namespace) -> dict:
     if args.out is not None:
         summary["files"] = write_files(result, args.out)
     return summary
-
-
-def cmd_representativeness(args: argparse.Namespace) -> dict:
-    from grainheat.services.cli_common import check_limit, check_out_folder
-
-    from .protocol import ProtocolSettings
-    from .study import representativeness
-
-    if any(n < 10 for n in args.particles) or args.seeds < 1:
-        raise ValueError("need every --particles >= 10 and --seeds >= 1")
-    check_limit(max(args.particles), args.max_particles, "--particles", "--max-particles")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers: need >= 1, got {args.workers}")
-    check_out_folder(args.out)
-    make_spec(particles=min(args.particles), porosity=args.porosity)  # names a bad field
-    return representativeness(args.particles, args.seeds, args.porosity, args.out,
-                              workers=args.workers, settings=ProtocolSettings())
 
 
 def register_bench(bench: argparse._SubParsersAction) -> None:

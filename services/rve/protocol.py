@@ -53,10 +53,29 @@ CODE_VERSION = "rve-1"
 APPROACH_MARGIN = 0.1  # the fast approach ends at least this far above the target porosity
 
 
-class ProtocolSettings(BaseModel):
-    """Settings of the compression stop and the relaxation (docs/method.md §3 steps 3–4)."""
+def spec_key(spec: BaseModel, code_version: str) -> str:
+    """sha256 of a spec's canonical JSON and the code version (DESIGN.md, Contracts): the key of
+    an RVE in the database and of a packing's file."""
+    canonical = json.dumps({"spec": spec.model_dump(mode="json"), "code": code_version},
+                           sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+class RelaxationSettings(BaseModel):
+    """The equilibrium criterion and budget of a relaxation with the walls fixed
+    (docs/method.md §3 step 4), shared by the RVE protocol and the reference packing."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    kinetic_ratio: float = Field(1e-5, gt=0, description="equilibrium: kinetic/elastic energy")
+    unbalanced_ratio: float = Field(1e-2, gt=0,
+                                    description="equilibrium: mean |Σf| / mean normal force")
+    relax_check_steps: int = Field(2000, ge=1, description="steps between equilibrium checks")
+    max_relax_steps: int = Field(300_000, ge=0, description="cap on the relaxation, steps")
+
+
+class ProtocolSettings(RelaxationSettings):
+    """Settings of the compression stop and the relaxation (docs/method.md §3 steps 3–4)."""
 
     initial_porosity: float = Field(0.55, gt=0, lt=1,
                                     description="box porosity of the random layout (55–65 %)")
@@ -81,11 +100,6 @@ class ProtocolSettings(BaseModel):
         2e-3, gt=0, lt=0.1,
         description="most change of the box porosity between two η checks (bounds the step of "
                     "η at the moment the stop test arms)")
-    kinetic_ratio: float = Field(1e-5, gt=0, description="equilibrium: kinetic/elastic energy")
-    unbalanced_ratio: float = Field(1e-2, gt=0,
-                                    description="equilibrium: mean |Σf| / mean normal force")
-    relax_check_steps: int = Field(2000, ge=1, description="steps between equilibrium checks")
-    max_relax_steps: int = Field(300_000, ge=0, description="cap on the relaxation, steps")
     overlap_corrected: bool = Field(False, description="porosity with overlaps subtracted")
 
 
@@ -106,9 +120,7 @@ class RveSpec(BaseModel):
 
     def key(self) -> str:
         """sha256 of the canonical spec and the code version (DESIGN.md, Contracts)."""
-        canonical = json.dumps({"spec": self.model_dump(mode="json"), "code": CODE_VERSION},
-                               sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()
+        return spec_key(self, CODE_VERSION)
 
 
 @dataclass
@@ -271,7 +283,7 @@ def _check_cap(sim: DemSimulation, settings: ProtocolSettings) -> int:
     return int(min(max(ahead, 1), settings.max_check_steps))
 
 
-def relax(sim: DemSimulation, settings: ProtocolSettings,
+def relax(sim: DemSimulation, settings: RelaxationSettings,
           progress: Progress | None = None) -> tuple[int, bool, float, float]:
     """Run with the walls fixed to equilibrium; returns (steps, converged, ratios...)."""
     steps = 0

@@ -105,7 +105,7 @@ def test_the_shipped_compaction_scene_through_the_real_service():
     """The scene file as shipped (provider http), shrunk in time, against a real
     ``grainheat serve``: the same answer as the in-process model."""
     from grainheat.services.inference.launch import start_service, stop_service
-    from grainheat.services.inference.surrogate import default_model_path
+    from grainheat.services.inference.registry import default_model_path
 
     proc, url = start_service(default_model_path())
     try:

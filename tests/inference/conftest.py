@@ -4,7 +4,7 @@ import contextlib
 import pytest
 
 from grainheat.services.inference.launch import free_port, start_service, stop_service
-from grainheat.services.inference.surrogate import default_model_path
+from grainheat.services.inference.registry import default_model_path
 
 __all__ = ["free_port", "running_server"]
 

@@ -24,12 +24,12 @@ import pytest
 
 from grainheat.services.contracts.card import ModelFileError, card_digest, card_path
 from grainheat.services.inference.launch import start_service, stop_service
+from grainheat.services.inference.registry import default_model_path
 from grainheat.services.inference.surrogate import (
     MODES,
     NonPhysicalError,
     OutsideValidityError,
     Surrogate,
-    default_model_path,
 )
 
 from .conftest import running_server

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from grainheat.clients.api.client import ApiError, ConductivityClient
-from grainheat.services.inference.schemas import BINARY
-from grainheat.services.inference.surrogate import Surrogate, default_model_path
+from grainheat.services.contracts.wire import BINARY
+from grainheat.services.inference.registry import default_model_path
+from grainheat.services.inference.surrogate import Surrogate
 
 from .conftest import free_port, running_server
 

@@ -16,9 +16,10 @@ import pytest
 
 from grainheat.clients.api.client import ApiError, AsyncConductivityClient, ConductivityClient
 from grainheat.services.contracts.card import ValidityRegion
+from grainheat.services.contracts.wire import BINARY, decode_binary
 from grainheat.services.inference.launch import start_service, stop_service
-from grainheat.services.inference.schemas import BINARY, decode_binary
-from grainheat.services.inference.surrogate import Surrogate, default_model_path
+from grainheat.services.inference.registry import default_model_path
+from grainheat.services.inference.surrogate import Surrogate
 
 REL = 1e-12
 

@@ -8,11 +8,11 @@ import pytest
 
 from grainheat.clients.fvm.coupling import Microstructure, OnnxProvider
 from grainheat.services.contracts.card import ModelFileError
+from grainheat.services.inference.registry import default_model_path
 from grainheat.services.inference.surrogate import (
     NonPhysicalError,
     OutsideValidityError,
     Surrogate,
-    default_model_path,
     principal_frame,
 )
 
@@ -96,7 +96,7 @@ def test_onnx_provider_feeds_the_fvm_coupling():
 
 def test_serve_picks_the_newest_model_recorded_in_the_database(tmp_path):
     from grainheat.db.store import default_db_path
-    from grainheat.services.inference.cli import choose_model
+    from grainheat.services.inference.registry import choose_model
 
     for name in ("grainheat.sqlite", "surrogate.onnx", "surrogate.card.json"):
         shutil.copy(default_db_path().parent / name, tmp_path / name)
@@ -155,7 +155,8 @@ def test_the_schema_spells_the_surrogates_modes_and_default():
     must be the surrogate's MODES, with its DEFAULT_MODE as the request's default."""
     from typing import get_args
 
-    from grainheat.services.inference.schemas import ConductivityRequest, Outside
+    from grainheat.services.contracts.wire import Outside
+    from grainheat.services.inference.schemas import ConductivityRequest
     from grainheat.services.inference.surrogate import DEFAULT_MODE, MODES
 
     assert set(get_args(Outside)) == set(MODES)

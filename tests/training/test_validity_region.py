@@ -32,7 +32,8 @@ def test_projection_lands_on_the_hypotenuse():
 def test_the_shipped_region_is_a_proper_subset_of_its_box():
     """On the shipped card, a grid over the box has points outside the hull (the box is not
     the region) and every training-like corner of the hull is inside."""
-    from grainheat.services.inference.surrogate import Surrogate, default_model_path
+    from grainheat.services.inference.registry import default_model_path
+    from grainheat.services.inference.surrogate import Surrogate
 
     region = Surrogate(default_model_path()).region
     eta = np.linspace(region.box_min[0], region.box_max[0], 41)

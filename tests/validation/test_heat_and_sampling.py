@@ -4,16 +4,16 @@ import numpy as np
 import pytest
 
 from grainheat.clients.fvm.grid import Grid
-from grainheat.clients.scenes.validation.heat import (
+from grainheat.clients.scenes.validation.sampling import CellSampler, nearest_index
+from grainheat.clients.scenes.validation.scene import ValidationSettings, profile_cells
+from grainheat.services.rve.heating import (
     active_disks,
     explicit_check,
     explicit_series,
     heated_graph,
     solve_heat,
 )
-from grainheat.clients.scenes.validation.packing import make_packing
-from grainheat.clients.scenes.validation.sampling import CellSampler, nearest_index
-from grainheat.clients.scenes.validation.scene import ValidationSettings, profile_cells
+from grainheat.services.rve.packing import make_packing
 
 from .test_packing import small_spec
 

@@ -3,7 +3,6 @@ through the real inference service (started on a free loopback port, stopped aft
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 RECOMMENDED_FVM_TOLERANCE = 0.1  # K: the FVM's local error per step by default (the front of
@@ -55,8 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None):
     """The default (paper) spec, or a smaller box of the same shape and box porosity."""
     from grainheat.services.contracts.errors import ParameterError
-
-    from .packing import PackingSpec
+    from grainheat.services.rve.packing import PackingSpec
 
     base = PackingSpec()
     update: dict = {}
@@ -102,15 +100,15 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     import logging
 
     from grainheat.services.contracts.errors import ParameterError
-    from grainheat.services.inference.cli import choose_model
-
-    from .packing import (
+    from grainheat.services.inference.registry import choose_model
+    from grainheat.services.rve.packing import (
         command_line,
         default_packing_path,
         load_packing,
         make_packing,
         save_packing,
     )
+
     from .scene import ValidationSettings, run_validation
 
     log = logging.getLogger("grainheat.validate")
@@ -217,51 +215,3 @@ def _relative(path: Path) -> str:
         return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(path)
-
-
-def register_bench(bench: argparse._SubParsersAction) -> None:
-    from grainheat.services.cli_common import add_json_flag
-
-    b = bench.add_parser("pareto", help="run time against error on the validation scene: FVM "
-                                        "settings, surrogates, RVE size and protocol, the DEM "
-                                        "reference's steps (the fronts)")
-    b.add_argument("--quick", action="store_true",
-                   help="the FVM at three settings, the four K sources at one, the DEM "
-                        "reference over 100 s, no RVE campaigns (about 30 s; the full run "
-                        "takes about 15 min)")
-    add_json_flag(b)
-    b.set_defaults(func=cmd_bench_pareto, human=pareto_text)
-
-
-def cmd_bench_pareto(args: argparse.Namespace) -> dict:
-    import sys
-
-    from .pareto import run_pareto
-
-    t0 = time.perf_counter()
-    return run_pareto(quick=args.quick, progress=lambda label: print(
-        f"[{time.perf_counter() - t0:6.1f} s] {label}", file=sys.stderr, flush=True))
-
-
-def pareto_text(result: dict) -> str:
-    lines = ["stage      setting                                    K          A %    B %  "
-             "mean %  online s  total s  front"]
-    front = {(p["stage"], p["setting"], p["k_source"]) for p in result["front"]}
-    for p in sorted(result["points"], key=lambda p: p["total_s"]):
-        lines.append(f"{p['stage']:<10} {p['setting']:<42} {p['k_source']:<9} "
-                     f"{p['error_a']:5.2f}  {p['error_b']:5.2f}  {p['error_mean']:5.2f}  "
-                     f"{p['online_s']:8.3f}  {p['total_s']:7.1f}  "
-                     f"{'*' if (p['stage'], p['setting'], p['k_source']) in front else ''}")
-    for bound in ("1", "2"):
-        for what, part in (("offline + online", result), ("online", result["online"])):
-            best = part[f"cheapest_within_{bound}_percent"]
-            lines.append(f"cheapest ({what}) within {bound} % at A, B and the mean: "
-                         + (f"{best['setting']}, K {best['k_source']}" if best else "none"))
-    dem = result["stages"]["dem"]
-    lines.append(f"DEM reference against the explicit pipe model over {dem['horizon_s']:g} s:")
-    for p in dem["points"]:
-        lines.append(f"  {p['setting']:<32} A {p['error_a']:.4f}  B {p['error_b']:.4f}  "
-                     f"mean {p['error_mean']:.4f} %  {p['online_s']:.2f} s")
-    for r in result["refused"]:
-        lines.append(f"refused: {r['stage']}: {r['setting']}: {r['reason']}")
-    return "\n".join(lines)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grainheat.clients.cli import jsonable
+from grainheat.services.cli_common import jsonable
 
 from .scene import OUTPUT_TIMES, TEMPERATURE_SCALE
 

@@ -19,9 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
-
-from .heat import (
+from grainheat.services.rve.heating import (
     DEFAULT_STEPS,
     coupled_step_time,
     explicit_check,
@@ -29,7 +27,9 @@ from .heat import (
     solve_heat,
     solve_heat_adaptive,
 )
-from .packing import Packing
+from grainheat.services.rve.packing import Packing
+from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
+
 from .sampling import CellSampler, cell_of_disks, nearest_index
 
 BASE_SCENE = Path(__file__).resolve().parent.parent / "baseline_isotropic.toml"

@@ -140,7 +140,7 @@ class Scorer:
         self.references: dict[tuple, Any] = {}
 
     def reference(self, settings):
-        from .scene import dem_reference
+        from grainheat.clients.scenes.validation.scene import dem_reference
 
         key = (settings.nx, settings.ny)
         if key not in self.references:
@@ -149,7 +149,7 @@ class Scorer:
 
     def score(self, settings, conductivity, extra_s: float = 0.0) -> dict:
         """Errors (%) and times (s) of one FVM run; ``extra_s`` is added to its online cost."""
-        from .scene import compare, run_fvm
+        from grainheat.clients.scenes.validation.scene import compare, run_fvm
 
         reference = self.reference(settings)
         walls: list[float] = []
@@ -174,10 +174,9 @@ def _service_conductivity(url: str):
 
 def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool,
                               progress) -> tuple[list[dict], list[dict], list[dict]]:
+    from grainheat.clients.scenes.validation.scene import ValidationSettings, direct_conductivity
     from grainheat.services.contracts.card import load_card
     from grainheat.services.inference.launch import start_service, stop_service
-
-    from .scene import ValidationSettings, direct_conductivity
 
     packing = scorer.packing
     k = packing.spec.material.conductivity
@@ -229,6 +228,7 @@ def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool
 def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], list[dict]]:
     """A small campaign per RVE size and protocol, its ANN and quadratic, on 80 × 16 cells
     with implicit Euler at dt = 1 s (the method's FVM)."""
+    from grainheat.clients.scenes.validation.scene import ValidationSettings
     from grainheat.db.store import Store
     from grainheat.services.executor import make_executor
     from grainheat.services.inference.launch import start_service, stop_service
@@ -236,8 +236,6 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
     from grainheat.services.training.job import run_training
     from grainheat.services.worker.campaign import Campaign, Count
     from grainheat.services.worker.coordinator import run_campaign
-
-    from .scene import ValidationSettings
 
     settings = ValidationSettings(checks=False)
     packing = scorer.packing
@@ -300,7 +298,12 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
 def _dem_stage(packing, quick: bool, progress) -> dict:
     """The frozen network's steps and tolerances against the explicit pipe model of the
     coupled DEM, at the probe windows and for the mean of the 80 × 16 scene."""
-    from .heat import (
+    from grainheat.clients.scenes.validation.scene import (
+        TEMPERATURE_SCALE,
+        ValidationSettings,
+        probe_layout,
+    )
+    from grainheat.services.rve.heating import (
         DEFAULT_STEPS,
         _averages,
         explicit_series,
@@ -308,7 +311,6 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
         solve_heat,
         solve_heat_adaptive,
     )
-    from .scene import TEMPERATURE_SCALE, ValidationSettings, probe_layout
 
     horizon = DEM_HORIZON[quick]
     _, _, windows, cell_of_disk = probe_layout(packing, ValidationSettings(nx=80, ny=16))
@@ -367,11 +369,10 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
 def run_pareto(quick: bool = False, progress=None, rve: bool | None = None) -> dict:
     """Every stage (module docstring); ``rve`` defaults to ``not quick``."""
     from grainheat.clients.fvm.scene import load_scene, run_scene
+    from grainheat.clients.scenes.validation.scene import BASE_SCENE
     from grainheat.db.store import default_db_path
-    from grainheat.services.inference.cli import choose_model
-
-    from .packing import default_packing_path, load_packing
-    from .scene import BASE_SCENE
+    from grainheat.services.inference.registry import choose_model
+    from grainheat.services.rve.packing import default_packing_path, load_packing
 
     packing = load_packing(default_packing_path())
     db = default_db_path()

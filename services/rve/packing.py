@@ -31,7 +31,6 @@ times) and the code version.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -43,24 +42,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from grainheat.services.dem.driver import DemSimulation
-from grainheat.services.dem.params import Material, RunSettings, SizeDistribution
-from grainheat.services.dem.state import Particles, Walls
-from grainheat.services.rve.homogenize import contact_pairs
-from grainheat.services.rve.placement import random_placement
-from grainheat.services.rve.protocol import ProtocolSettings, relax
+from ..dem.driver import DemSimulation
+from ..dem.params import Material, RunSettings, SizeDistribution
+from ..dem.state import Particles, Walls
+from .homogenize import contact_pairs
+from .placement import random_placement
+from .protocol import RelaxationSettings, relax, spec_key
 
 CODE_VERSION = "validation-packing-1"
 FORMAT = "grainheat-validation-packing-1"
 
 
-class PackingSpec(BaseModel):
+class PackingSpec(RelaxationSettings):
     """Everything that determines the reference packing (docs/method.md §6; defaults: the
-    paper's)."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    paper's); the relaxation's criterion and budget are the RVE protocol's fields."""
 
     particles: int = Field(13_500, ge=10, le=200_000, description="number of disks")
     width: float = Field(2.5384, gt=0, description="final box width W, m")
@@ -77,20 +74,13 @@ class PackingSpec(BaseModel):
                               description="wall speed from approach_porosity to the final "
                                           "box, m/s (docs/method.md §3: the mean radius per "
                                           "second, 0.005)")
-    kinetic_ratio: float = Field(1e-5, gt=0, description="equilibrium: kinetic/elastic energy")
-    unbalanced_ratio: float = Field(1e-2, gt=0,
-                                    description="equilibrium: mean |Σf| / mean normal force")
-    relax_check_steps: int = Field(2000, ge=1, description="steps between equilibrium checks")
-    max_relax_steps: int = Field(300_000, ge=0, description="cap on the relaxation, steps")
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     run: RunSettings = RunSettings()
 
     def key(self) -> str:
         """sha256 of the canonical spec and the code version."""
-        canonical = json.dumps({"spec": self.model_dump(mode="json"), "code": CODE_VERSION},
-                               sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()
+        return spec_key(self, CODE_VERSION)
 
     @property
     def box(self) -> tuple[float, float, float, float]:
@@ -182,12 +172,8 @@ def make_packing(spec: PackingSpec, progress: Progress | None = None,
     t1 = time.perf_counter()
     compression_steps = _move_walls(sim, final, spec.wall_speed, progress, "compress")
     t2 = time.perf_counter()
-    relax_settings = ProtocolSettings(kinetic_ratio=spec.kinetic_ratio,
-                                      unbalanced_ratio=spec.unbalanced_ratio,
-                                      relax_check_steps=spec.relax_check_steps,
-                                      max_relax_steps=spec.max_relax_steps)
     relax_steps, converged, kinetic, unbalanced = relax(
-        sim, relax_settings, None if progress is None else
+        sim, spec, None if progress is None else
         (lambda phase, k, _eta: progress("relax", k)))
     t3 = time.perf_counter()
     pairs, _ = sim.contacts()

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ..executor import make_executor
-from .figures import plot_representativeness, plot_roses, rose_histogram
-from .protocol import ProtocolSettings, RveSpec, run_rve
+from grainheat.services.executor import make_executor
+from grainheat.services.rve.figures import plot_representativeness, plot_roses, rose_histogram
+from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
 
 ROSE_BINS = 18
 ROSE_PARTICLES = (100, 300, 500, 1000, 1500)

@@ -1,15 +1,15 @@
-"""The reference packing protocol (clients/scenes/validation/packing.py) on small wide boxes."""
+"""The reference packing protocol (services/rve/packing.py) on small wide boxes."""
 import h5py
 import numpy as np
 import pytest
 
-from grainheat.clients.scenes.validation.packing import (
+from grainheat.services.rve.homogenize import contact_pairs
+from grainheat.services.rve.packing import (
     PackingSpec,
     load_packing,
     make_packing,
     save_packing,
 )
-from grainheat.services.rve.homogenize import contact_pairs
 from grainheat.services.rve.subregions import homogenize_subregions
 
 
