@@ -1,7 +1,14 @@
-"""CLI helpers every layer's ``cli.py`` shares (a leaf: it imports nothing of grainheat)."""
+"""CLI helpers every layer's ``cli.py`` shares (a leaf: it imports only the contracts)."""
 from __future__ import annotations
 
 import argparse
+from typing import TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from .contracts.errors import ParameterError, describe_validation_error
+
+M = TypeVar("M", bound=BaseModel)
 
 
 def jsonable(value):
@@ -48,6 +55,15 @@ def check_out_file(path, flag: str = "--out") -> None:
             if not parent.is_dir():
                 raise ValueError(f"{flag}: {parent} is a file, not a folder")
             break
+
+
+def from_flags(model: type[M], flags: dict[str, str], **values) -> M:
+    """``model(**values)``, a bad value refused as :class:`ParameterError` naming the command
+    line flag that gave it (``flags``: field name -> flag) and its allowed range."""
+    try:
+        return model(**values)
+    except ValidationError as err:
+        raise ParameterError(describe_validation_error(model, err, flags)) from None
 
 
 def check_limit(value: float, limit: float, what: str, flag: str) -> None:

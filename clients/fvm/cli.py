@@ -34,7 +34,8 @@ def register(sub: argparse._SubParsersAction, bench: argparse._SubParsersAction)
 def cmd_run(args: argparse.Namespace) -> dict:
     from grainheat.services.cli_common import check_out_folder, progress_bar
 
-    from .scene import load_scene, run_scene
+    from .scene import load_scene
+    from .simulation import run_scene
 
     check_out_folder(args.out)
     scene, base = load_scene(args.scene)
@@ -49,7 +50,8 @@ def cmd_run(args: argparse.Namespace) -> dict:
 def cmd_bench(args: argparse.Namespace) -> dict:
     import statistics
 
-    from .scene import load_scene, run_scene
+    from .scene import load_scene
+    from .simulation import run_scene
 
     scene_file = Path(__file__).resolve().parents[1] / "scenes" / "baseline_isotropic.toml"
     scene, base = load_scene(scene_file)

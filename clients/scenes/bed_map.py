@@ -61,12 +61,8 @@ def pick_rves(data: dict, eta: np.ndarray, f: np.ndarray) -> dict:
 
 
 def cmd_bed_map(args: argparse.Namespace) -> dict:
-    from grainheat.clients.fvm.scene import (
-        ConductivitySpec,
-        MicrostructureSpec,
-        load_scene,
-        run_scene,
-    )
+    from grainheat.clients.fvm.scene import ConductivitySpec, MicrostructureSpec, load_scene
+    from grainheat.clients.fvm.simulation import run_scene
     from grainheat.db.export import dataset
     from grainheat.db.store import Store, default_db_path
     from grainheat.services.inference.registry import default_model_path

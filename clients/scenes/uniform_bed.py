@@ -35,12 +35,8 @@ def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
 
 
 def cmd_uniform_bed(args: argparse.Namespace) -> dict:
-    from grainheat.clients.fvm.scene import (
-        ConductivitySpec,
-        MicrostructureSpec,
-        load_scene,
-        run_scene,
-    )
+    from grainheat.clients.fvm.scene import ConductivitySpec, MicrostructureSpec, load_scene
+    from grainheat.clients.fvm.simulation import run_scene
     from grainheat.services.rve.runner import run_with_bar, write_files
 
     t0 = time.perf_counter()

@@ -368,7 +368,8 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
 
 def run_pareto(quick: bool = False, progress=None, rve: bool | None = None) -> dict:
     """Every stage (module docstring); ``rve`` defaults to ``not quick``."""
-    from grainheat.clients.fvm.scene import load_scene, run_scene
+    from grainheat.clients.fvm.scene import load_scene
+    from grainheat.clients.fvm.simulation import run_scene
     from grainheat.clients.scenes.validation.scene import BASE_SCENE
     from grainheat.db.store import default_db_path
     from grainheat.services.inference.registry import choose_model

@@ -10,17 +10,21 @@ class ParameterError(ValueError):
     """A parameter is out of its allowed range; the message names the field and the range."""
 
 
-def describe_validation_error(model: type[BaseModel], err: ValidationError) -> str:
-    """One line per bad field: ``Model.field: allowed range (got value)``."""
+def describe_validation_error(model: type[BaseModel], err: ValidationError,
+                              names: dict[str, str] | None = None) -> str:
+    """One line per bad field: ``Model.field: allowed range (got value)``; a field in
+    ``names`` is called by that name instead (e.g. the command-line flag that gave it)."""
     lines = []
     for e in err.errors():
         field = ".".join(str(p) for p in e["loc"]) or "(model)"
-        info = model.model_fields.get(str(e["loc"][0])) if e["loc"] else None
+        top = str(e["loc"][0]) if e["loc"] else ""
+        info = model.model_fields.get(top) if e["loc"] else None
         allowed = _allowed_range(info) if info is not None else ""
         got = e.get("input")
         msg = e["msg"].removeprefix("Value error, ")
         desc = f" [{info.description}]" if info is not None and info.description else ""
-        lines.append(f"{model.__name__}.{field}: {msg}{allowed} (got {got!r}){desc}")
+        where = names[top] if names and top in names else f"{model.__name__}.{field}"
+        lines.append(f"{where}: {msg}{allowed} (got {got!r}){desc}")
     return "; ".join(lines)
 
 

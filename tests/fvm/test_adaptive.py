@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from grainheat.clients.fvm.grid import Grid
-from grainheat.clients.fvm.scene import Scene, run_scene
+from grainheat.clients.fvm.scene import Scene
+from grainheat.clients.fvm.simulation import run_scene
 from grainheat.clients.fvm.solver import TransientSolver
 
 from .test_solver import RHO_CP, SLAB, K, slab_exact

@@ -11,7 +11,8 @@ import pytest
 from grainheat.clients.fvm.coupling import FunctionProvider, Microstructure, OnlineCoupling
 from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.fvm.operators import BoundaryCondition as BC
-from grainheat.clients.fvm.scene import Scene, run_scene
+from grainheat.clients.fvm.scene import Scene
+from grainheat.clients.fvm.simulation import run_scene
 
 SCENES = Path(__file__).resolve().parents[2] / "clients" / "scenes"
 

@@ -7,7 +7,8 @@ import pytest
 from grainheat.clients.fvm.coupling import FunctionProvider, Microstructure, OnlineCoupling
 from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.fvm.operators import BoundaryCondition as BC
-from grainheat.clients.fvm.scene import load_scene, run_scene
+from grainheat.clients.fvm.scene import load_scene
+from grainheat.clients.fvm.simulation import run_scene
 from grainheat.clients.fvm.solver import TransientSolver, solve_steady
 
 from .test_scene_and_coupling import SCENES

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from grainheat.clients.fvm.scene import Scene, SceneError, run_scene
+from grainheat.clients.fvm.scene import Scene, SceneError
+from grainheat.clients.fvm.simulation import run_scene
 
 BASE = tomllib.loads((Path(__file__).resolve().parents[2] / "clients" / "scenes" /
                       "baseline_isotropic.toml").read_text())

@@ -4,9 +4,9 @@ import json
 import numpy as np
 import pytest
 
+from grainheat.clients.studies.representativeness import representativeness
 from grainheat.services.rve.figures import rose_histogram
 from grainheat.services.rve.protocol import ProtocolSettings
-from grainheat.services.rve.study import representativeness
 
 
 def test_rose_histogram_folds_opposite_normals():

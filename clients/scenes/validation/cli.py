@@ -3,15 +3,17 @@ through the real inference service (started on a free loopback port, stopped aft
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import logging
 from pathlib import Path
+
+from grainheat.services.cli_common import add_json_flag, from_flags
 
 RECOMMENDED_FVM_TOLERANCE = 0.1  # K: the FVM's local error per step by default (the front of
 # docs/benchmarks.md: the same errors against the DEM as the method's dt = 1 s, 39× fewer steps)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from grainheat.services.cli_common import add_json_flag
-
     p = sub.add_parser(
         "validate",
         help="the validation scene: a 13 500-disk DEM reference box heated from below "
@@ -51,28 +53,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_validate, human=summary_text)
 
 
+PACKING_FLAGS = {"particles": "--particles", "seed": "--seed", "wall_speed": "--wall-speed"}
+SETTINGS_FLAGS = {"fvm_tolerance": "--tolerance", "fvm_dt": "--dt",
+                  "heat_tolerance": "--heat-tolerance"}
+
+
 def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None):
     """The default (paper) spec, or a smaller box of the same shape and box porosity."""
-    from grainheat.services.contracts.errors import ParameterError
-    from grainheat.services.rve.packing import PackingSpec
+    from grainheat.services.rve.packing import PackingSpec  # the DEM: not at --help
 
     base = PackingSpec()
     update: dict = {}
     if particles is not None:
-        if particles < 10 or particles > 200_000:
-            raise ParameterError(f"--particles: allowed 10 ... 200000 (got {particles})")
-        scale = (particles / base.particles) ** 0.5
+        scale = (max(particles, 1) / base.particles) ** 0.5
         update.update(particles=particles, width=base.width * scale,
                       height=base.height * scale)
     if seed is not None:
-        if seed < 0:
-            raise ParameterError(f"--seed: must be >= 0 (got {seed})")
         update["seed"] = seed
     if wall_speed is not None:
-        if not 0 < wall_speed <= 5.0:
-            raise ParameterError(f"--wall-speed: allowed (0, 5] m/s (got {wall_speed})")
         update["wall_speed"] = wall_speed
-    return PackingSpec(**{**base.model_dump(), **update})
+    return from_flags(PackingSpec, PACKING_FLAGS, **{**base.model_dump(), **update})
 
 
 class StepBar:
@@ -97,9 +97,8 @@ class StepBar:
 
 
 def cmd_validate(args: argparse.Namespace) -> dict:
-    import logging
-
-    from grainheat.services.contracts.errors import ParameterError
+    # the DEM, the database and the service: imported when the command runs, not at --help
+    from grainheat.db.store import default_db_path
     from grainheat.services.inference.registry import choose_model
     from grainheat.services.rve.packing import (
         command_line,
@@ -116,11 +115,14 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     if not args.regenerate and (args.particles, args.seed, args.wall_speed) != (None,) * 3:
         raise ValueError("--particles, --seed and --wall-speed need --regenerate")
     if args.out is not None:
-        import importlib.util
-
         if importlib.util.find_spec("matplotlib") is None:
             raise ValueError("--out draws the figures and needs the plots extra: "
                              "pip install 'grainheat[plots]' (or -e '.[plots]')")
+    tolerance = RECOMMENDED_FVM_TOLERANCE if args.tolerance is None else args.tolerance
+    stepping = {"fvm_dt": args.dt} if args.dt is not None else {"fvm_tolerance": tolerance}
+    settings = from_flags(ValidationSettings, SETTINGS_FLAGS,
+                          resolution_check=args.out is not None,
+                          heat_tolerance=args.heat_tolerance, **stepping)
     model = choose_model(args.model, args.db)
     if not Path(model).is_file():
         raise ValueError(f"no model file at {model}")
@@ -140,32 +142,17 @@ def cmd_validate(args: argparse.Namespace) -> dict:
         packing = load_packing(path)
     bar = StepBar("dem heat")
     try:
-        from grainheat.db.store import default_db_path
-
-        for flag, value in (("--tolerance", args.tolerance),
-                            ("--heat-tolerance", args.heat_tolerance)):
-            if value is not None and not 0 < value <= 10.0:
-                raise ParameterError(f"{flag}: a local error per step in (0, 10] K "
-                                     f"(got {value})")
-        if args.dt is not None and not (0 < args.dt <= 100.0 and
-                                        (5000.0 / args.dt) == round(5000.0 / args.dt)):
-            raise ParameterError(f"--dt: a step in (0, 100] s that divides the 5000 s "
-                                 f"(got {args.dt})")
-        stepping = ({"fvm_dt": args.dt} if args.dt is not None else
-                    {"fvm_tolerance": args.tolerance or RECOMMENDED_FVM_TOLERANCE})
-        settings = ValidationSettings(resolution_check=args.out is not None,
-                                      heat_tolerance=args.heat_tolerance, **stepping)
-        result = run_validation(packing, Path(model), settings, progress=bar.heat,
-                                db=args.db or default_db_path())
+        run = run_validation(packing, Path(model), settings, progress=bar.heat,
+                             db=args.db or default_db_path())
     finally:
         bar.close()
-    arrays = result.pop("arrays")
+    result, arrays = run.summary, run.arrays
     result["packing"]["file"] = _relative(path)
     result["packing"]["provenance"] = packing.provenance
     if made is not None:
         result["packing"]["made_now"] = True
     if args.out is not None:
-        from .report import write_report
+        from .report import write_report  # matplotlib: only for --out
 
         result["files"] = write_report(Path(args.out), result, arrays, packing)
     return result

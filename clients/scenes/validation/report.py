@@ -12,7 +12,7 @@ import numpy as np
 
 from grainheat.services.cli_common import jsonable
 
-from .scene import OUTPUT_TIMES, TEMPERATURE_SCALE
+from .scene import OUTPUT_TIMES, TEMPERATURE_SCALE, ReportArrays
 
 RUN_LABELS = {"without_ml": "FVM without ML (direct K)", "with_ml": "FVM with ML (service)"}
 RUN_STYLES = {"without_ml": dict(color="tab:blue", ls="--"),
@@ -208,24 +208,24 @@ def figure_profiles(path: Path, dem_fields, runs, grid, profiles) -> Path:
     return path
 
 
-def write_report(out: Path, result: dict, arrays: dict, packing) -> dict:
+def write_report(out: Path, result: dict, arrays: ReportArrays, packing) -> dict:
     """``out/validation.md``, ``out/validation.json`` and ``out/figures/validation_*.png``."""
     import matplotlib
 
     matplotlib.use("Agg")
     figures = Path(out) / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    maps, heat, runs, grid = arrays["maps"], arrays["heat"], arrays["runs"], arrays["grid"]
+    maps, heat, runs, grid = arrays.maps, arrays.heat, arrays.runs, arrays.grid
     files = {
         "packing": figure_packing(figures / "validation_packing.png", packing, maps, result),
         "conductivity": figure_conductivity(figures / "validation_conductivity.png", packing,
-                                            maps, arrays["ml_k"], arrays["inside"]),
+                                            maps, arrays.ml_k, arrays.inside),
         "dem_maps": figure_dem_maps(figures / "validation_dem_maps.png", packing, heat),
         "fvm_maps": figure_fvm_maps(figures / "validation_fvm_maps.png", packing, runs, grid),
-        "time": figure_time(figures / "validation_time.png", arrays["dem_times"],
-                            arrays["dem_series"], runs, result["errors_percent"]),
-        "profiles": figure_profiles(figures / "validation_profiles.png", arrays["dem_fields"],
-                                    runs, grid, arrays["profiles"]),
+        "time": figure_time(figures / "validation_time.png", arrays.dem_times,
+                            arrays.dem_series, runs, result["errors_percent"]),
+        "profiles": figure_profiles(figures / "validation_profiles.png", arrays.dem_fields,
+                                    runs, grid, arrays.profiles),
     }
     summary_path = Path(out) / "validation.json"
     summary_path.write_text(json.dumps(result, indent=1, default=jsonable) + "\n")

@@ -13,12 +13,36 @@ the RMS difference over the profile's cells, at each output time.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
+from grainheat.clients.api.client import ConductivityClient
+from grainheat.clients.fvm.grid import Grid
+from grainheat.clients.fvm.operators import BoundaryCondition
+from grainheat.clients.fvm.scene import (
+    ConductivitySpec,
+    DomainSpec,
+    GridSpec,
+    MaterialSpec,
+    MicrostructureSpec,
+    ProbeSpec,
+    ProfileSpec,
+    TimeSpec,
+    load_scene,
+)
+from grainheat.clients.fvm.simulation import run_scene
+from grainheat.clients.fvm.solver import solve_steady
+from grainheat.db.export import dataset
+from grainheat.db.store import Store
+from grainheat.services.contracts.wire import Outside
+from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
+from grainheat.services.inference.launch import start_service, stop_service
 from grainheat.services.rve.heating import (
     DEFAULT_STEPS,
     coupled_step_time,
@@ -38,27 +62,63 @@ OUTPUT_TIMES = (500.0, 1000.0, 2000.0, 5000.0)
 TEMPERATURE_SCALE = 100.0  # K, the bottom wall's temperature: errors are in % of it
 
 
-@dataclass(frozen=True)
-class ValidationSettings:
+class ValidationSettings(BaseModel):
     """Numerical settings of the scene (defaults: docs/method.md §6)."""
 
-    nx: int | None = None  # None: 80 × 16 on the paper's box, cells of the same size on others
-    ny: int | None = None
-    fvm_dt: float = 1.0  # s, implicit Euler (with fvm_tolerance: the first step)
-    fvm_tolerance: float | None = None  # K: error-controlled FVM steps instead of fvm_dt
-    fvm_scheme: str = "euler"  # with a fixed dt: "euler" (the method), "bdf2", ...
-    checks: bool = True  # the explicit pipe-model check and the coupled-DEM timing
-    heat_tolerance: float | None = None  # K: error-controlled DEM heat instead of heat_steps
-    t_end: float = 5000.0  # s
-    heat_steps: tuple = DEFAULT_STEPS  # ((until s, dt s), ...), BDF2 on the frozen network
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    nx: int | None = Field(None, ge=1, description="FVM cells across; None: 80 × 16 on the "
+                                                    "paper's box, cells of that size on others")
+    ny: int | None = Field(None, ge=1, description="FVM cells up")
+    t_end: float = Field(5000.0, gt=0, description="s")
+    fvm_tolerance: float | None = Field(None, gt=0, le=10.0,
+                                        description="K: error-controlled FVM steps with this "
+                                                    "local error instead of fvm_dt")
+    fvm_dt: float = Field(1.0, gt=0, le=100.0,
+                          description="s, implicit Euler (with fvm_tolerance: the first step); "
+                                      "it must divide t_end")
+    fvm_scheme: str = Field("euler", description="with a fixed dt: euler (the method), bdf2")
+    checks: bool = Field(True, description="the explicit pipe-model check and the coupled-DEM "
+                                           "timing")
+    heat_tolerance: float | None = Field(None, gt=0, le=10.0,
+                                         description="K: error-controlled DEM heat instead of "
+                                                     "heat_steps")
+    heat_steps: tuple[tuple[float, float], ...] = Field(
+        DEFAULT_STEPS, description="((until s, dt s), ...), BDF2 on the frozen network")
     heat_scheme: str = "bdf2"
-    explicit_window: float = 100.0  # s of explicit pipe model for the check (on a step)
-    coupled_steps: int = 400  # mechanical steps timed for the coupled-DEM extrapolation
-    outside: str = "clamp"  # what the service does with (η, f) outside its validity region
-    resolution_check: bool = False  # also run the direct-K FVM on a 2× finer grid, dt / 4
-    probe_window: int = 3  # a probe averages the window × window cells around the point
-    probe_a: tuple[float, float] | None = None  # m; None: (W/2, 0.4 m) scaled to the box
-    probe_b: tuple[float, float] | None = None  # m; None: (0.08 m, 0.4 m) scaled to the box
+    explicit_window: float = Field(100.0, gt=0, description="s of explicit pipe model for the "
+                                                            "check (on a step)")
+    coupled_steps: int = Field(400, ge=1, description="mechanical steps timed for the "
+                                                      "coupled-DEM extrapolation")
+    outside: Outside = Field("clamp", description="what the service does with (η, f) outside "
+                                                  "its validity region")
+    resolution_check: bool = Field(False, description="also run the direct-K FVM on a 2× "
+                                                      "finer grid, dt / 4")
+    probe_window: int = Field(3, ge=1, description="a probe averages the window × window "
+                                                   "cells around the point (odd)")
+    probe_a: tuple[float, float] | None = Field(None, description="m; None: (W/2, 0.4 m) "
+                                                                  "scaled to the box")
+    probe_b: tuple[float, float] | None = Field(None, description="m; None: (0.08 m, 0.4 m) "
+                                                                  "scaled to the box")
+
+    @field_validator("fvm_dt")
+    @classmethod
+    def _dt_divides_the_run(cls, dt: float, info: ValidationInfo) -> float:
+        t_end = info.data.get("t_end")
+        if info.data.get("fvm_tolerance") is None and t_end is not None and (
+                t_end / dt != round(t_end / dt)):
+            raise ValueError(f"a fixed step must divide t_end = {t_end:g} s")
+        return dt
+
+    @field_validator("heat_steps")
+    @classmethod
+    def _heat_stages_end_with_the_run(cls, steps: tuple, info: ValidationInfo) -> tuple:
+        t_end = info.data.get("t_end")
+        if info.data.get("heat_tolerance") is None and t_end is not None and (
+                abs(steps[-1][0] - t_end) > 1e-9):
+            raise ValueError(f"the heat stages end at {steps[-1][0]:g} s, the scene at "
+                             f"{t_end:g} s")
+        return steps
 
 
 def probe_points(width: float, height: float, settings: ValidationSettings) -> dict:
@@ -83,17 +143,6 @@ def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSetting
               probes: dict, conductivity, cell_probes: dict | None = None):
     """The FVM scene of the validation box with the sub-regions' (η, f) and ``conductivity``
     (a :class:`ConductivitySpec`): the baseline scene's boundary and initial conditions."""
-    from grainheat.clients.fvm.scene import (
-        DomainSpec,
-        GridSpec,
-        MaterialSpec,
-        MicrostructureSpec,
-        ProbeSpec,
-        ProfileSpec,
-        TimeSpec,
-        load_scene,
-    )
-
     m = packing.spec.material
     base, _ = load_scene(BASE_SCENE)
     w, h = packing.spec.width, packing.spec.height
@@ -140,8 +189,6 @@ class DemReference:
 def probe_layout(packing: Packing, settings: ValidationSettings):
     """The scene's FVM grid (``settings``' nx × ny), its probe points, their window cells and
     the cell of each disk centre; refuses a grid whose probe windows hold no disk."""
-    from grainheat.clients.fvm.grid import Grid
-
     w, h = packing.spec.width, packing.spec.height
     assert settings.nx is not None and settings.ny is not None  # filled in by the caller
     grid = Grid.uniform(w, h, settings.nx, settings.ny)
@@ -164,7 +211,7 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     w, h = spec.width, spec.height
     per = max(1, round(8 * w / 2.5384))  # cells per sub-region side, 8 on the paper's box
     nx, ny = settings.nx or COLUMNS * per, settings.ny or ROWS * per
-    settings = replace(settings, nx=nx, ny=ny)
+    settings = settings.model_copy(update={"nx": nx, "ny": ny})
     walls = {}
 
     # 3. the local microstructure
@@ -177,10 +224,6 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     grid, probes, windows, cell_of_disk = probe_layout(packing, settings)
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
-    if settings.heat_tolerance is None and abs(settings.heat_steps[-1][0]
-                                               - settings.t_end) > 1e-9:
-        raise ValueError(f"the heat stages end at {settings.heat_steps[-1][0]} s, the scene at "
-                         f"{settings.t_end} s")
     if settings.heat_tolerance is None:
         heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
                           settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES),
@@ -201,10 +244,8 @@ def run_fvm(packing: Packing, reference: DemReference, conductivity,
     """One FVM run of the scene on the reference's grid with ``conductivity`` (a
     :class:`ConductivitySpec`), ``settings``' time stepping (default: the reference's);
     every cell of the probe windows is a probe (``compare`` averages them)."""
-    from grainheat.clients.fvm.scene import run_scene
-
-    settings = replace(settings or reference.settings, nx=reference.settings.nx,
-                       ny=reference.settings.ny)
+    settings = (settings or reference.settings).model_copy(
+        update={"nx": reference.settings.nx, "ny": reference.settings.ny})
     grid = reference.grid
     cell_probes = {f"{name}#{k}": (float(grid.xc[c % grid.nx]), float(grid.yc[c // grid.nx]))
                    for name, window in zip(reference.probes, reference.windows)
@@ -215,8 +256,6 @@ def run_fvm(packing: Packing, reference: DemReference, conductivity,
 
 def direct_conductivity(packing: Packing, maps: SubregionMaps):
     """The sub-regions' own Eq. 17 K (W/(m·K)) as a field provider: no surrogate."""
-    from grainheat.clients.fvm.scene import ConductivitySpec
-
     k = packing.spec.material.conductivity
     return ConductivitySpec(provider="field", kxx=(k * maps.conductivity[..., 0]).tolist(),
                             kyy=(k * maps.conductivity[..., 1]).tolist(),
@@ -286,53 +325,186 @@ def compare(packing: Packing, reference: DemReference, run: dict,
                              for t in OUTPUT_TIMES} for p in probes}}
 
 
-def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
-                   progress=None, db: Path | None = None) -> dict:
-    """Stages 2–5 of the validation scene on ``packing``; returns the JSON-able summary
-    plus ``"arrays"`` (numpy series and fields for the report; not JSON)."""
-    from grainheat.clients.api.client import ConductivityClient
-    from grainheat.clients.fvm.scene import ConductivitySpec, run_scene
-    from grainheat.services.inference.launch import start_service, stop_service
+@dataclass(frozen=True)
+class Checks:
+    """Stage 2's checks of the DEM reference: the explicit pipe model over a window and the
+    coupled DEM's time per step (None when the settings skip them)."""
 
-    t_start = time.perf_counter()
-    reference = dem_reference(packing, settings, progress)
-    settings = reference.settings
-    maps, grid, probes, windows, heat = (reference.maps, reference.grid, reference.probes,
-                                         reference.windows, reference.heat)
-    spec, material = packing.spec, packing.spec.material
-    k = material.conductivity
-    w, h = spec.width, spec.height
-    nx, ny = settings.nx, settings.ny
-    assert nx is not None and ny is not None  # dem_reference fills them in
-    walls = dict(reference.walls)
+    explicit: dict | None
+    coupled: dict | None
+    wall_time: float  # s
+
+
+@dataclass(frozen=True)
+class ServiceAnswer:
+    """The service's K for the sub-regions, as the "with ML" run used it."""
+
+    conductivity: np.ndarray  # [ROWS, COLUMNS, 3] (Kxx, Kyy, Kxy), W/(m·K)
+    inside: np.ndarray  # [ROWS, COLUMNS] bool: (η, f) inside the model's validity region
+    card: dict
+
+
+@dataclass(frozen=True)
+class ReportArrays:
+    """The numpy series and fields behind the report's figures (not JSON)."""
+
+    heat: Any  # HeatSolution
+    dem_fields: dict
+    maps: SubregionMaps
+    ml_k: np.ndarray
+    inside: np.ndarray
+    grid: Any
+    runs: dict  # run name -> the FVM run with its arrays
+    dem_series: dict
+    dem_times: np.ndarray
+    profiles: dict
+
+
+@dataclass(frozen=True)
+class ValidationResult:
+    """What :func:`run_validation` returns: the JSON-able summary (``grainheat validate
+    --json``) and the arrays for the report."""
+
+    summary: dict
+    arrays: ReportArrays
+
+
+def run_checks(packing: Packing, reference: DemReference) -> Checks:
+    """The explicit pipe-model check over the reference's first window and the coupled DEM's
+    time per step (docs/validation.md), if the settings ask for them."""
+    settings, material = reference.settings, packing.spec.material
     t0 = time.perf_counter()
     explicit = coupled = None
     if settings.checks:
         explicit = explicit_check(packing, material, reference.graph,
-                                  heat.snapshots[float(settings.explicit_window)],
+                                  reference.heat.snapshots[float(settings.explicit_window)],
                                   settings.explicit_window)
         coupled = coupled_step_time(packing, material, settings.coupled_steps)
-    walls["checks"] = time.perf_counter() - t0
+    return Checks(explicit, coupled, time.perf_counter() - t0)
 
-    # 4. the FVM without ML (direct K) and with ML (the service)
-    direct = direct_conductivity(packing, maps)
-    runs = {"without_ml": run_fvm(packing, reference, direct)}
-    walls["fvm_without_ml"] = runs["without_ml"]["wall_time_s"]
+
+def run_with_ml(packing: Packing, reference: DemReference, model: Path,
+                walls: dict) -> tuple[dict, ServiceAnswer]:
+    """The FVM with K from the real inference service (started on a free loopback port for
+    this run, stopped after); adds the service's start and the run to ``walls``."""
+    settings, maps = reference.settings, reference.maps
     t0 = time.perf_counter()
     proc, url = start_service(model)
     walls["service_start"] = time.perf_counter() - t0
     try:
         with ConductivityClient(url) as client:
-            answer = client.conductivity(maps.porosity.ravel(), maps.scalar_fabric.ravel(), k,
-                                         settings.outside)
+            answer = client.conductivity(maps.porosity.ravel(), maps.scalar_fabric.ravel(),
+                                         packing.spec.material.conductivity, settings.outside)
             card = client.model()
         ml = ConductivitySpec(provider="http", url=url, outside=settings.outside)
-        runs["with_ml"] = run_fvm(packing, reference, ml)
-        walls["fvm_with_ml"] = runs["with_ml"]["wall_time_s"]
+        run = run_fvm(packing, reference, ml)
+        walls["fvm_with_ml"] = run["wall_time_s"]
     finally:
         stop_service(proc)
-    ml_k = np.asarray(answer.conductivity).reshape(ROWS, COLUMNS, 3)
-    inside = np.asarray(answer.inside).reshape(ROWS, COLUMNS)
+    return run, ServiceAnswer(np.asarray(answer.conductivity).reshape(ROWS, COLUMNS, 3),
+                              np.asarray(answer.inside).reshape(ROWS, COLUMNS), card)
+
+
+def resolution_check(packing: Packing, reference: DemReference, base_mean_error: float,
+                     answer: ServiceAnswer, db: Path | None) -> dict:
+    """The direct-K FVM on a 2× finer grid at dt / 4 (fixed steps) against the DEM's mean, the
+    steady conductance check and, with a database, the comparison with its own trend."""
+    settings, maps, heat = reference.settings, reference.maps, reference.heat
+    assert settings.nx is not None and settings.ny is not None  # dem_reference fills them in
+    after = resolved_after(packing, reference)
+    fine = settings.model_copy(update={"nx": 2 * settings.nx, "ny": 2 * settings.ny,
+                                       "fvm_dt": settings.fvm_dt / 4, "fvm_tolerance": None})
+    t0 = time.perf_counter()
+    direct = direct_conductivity(packing, maps)
+    arrays = run_scene(fvm_scene(packing, maps, fine, reference.probes, direct),
+                       BASE_SCENE.parent, keep_arrays=True)["arrays"]
+    step_of = heat.times / fine.fvm_dt
+    common = np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM steps that are fine steps
+    signed = (arrays["mean"][np.rint(step_of[common]).astype(int)] - heat.mean[common])
+    d = 100.0 * np.abs(signed) / TEMPERATURE_SCALE
+    late = heat.times[common] >= after
+    resolution = {"grid": f"{fine.nx} × {fine.ny}", "dt_s": fine.fvm_dt,
+                  "mean_all": float(d.max()), "mean_resolved": float(d[late].max()),
+                  "at_time_s": float(heat.times[common][np.argmax(d)]),
+                  "signed_at_max": float(signed[np.argmax(d)]),
+                  "after_s": after, "base_mean_all": base_mean_error,
+                  "steady": steady_check(packing, maps, reference.grid),
+                  "wall_time_s": time.perf_counter() - t0}
+    if db is not None and Path(db).is_file():
+        resolution["database"] = database_comparison(Path(db), maps, answer.conductivity,
+                                                     packing.spec.material.conductivity)
+    return resolution
+
+
+def _dem_summary(reference: DemReference, checks: Checks) -> dict:
+    heat, probes = reference.heat, reference.probes
+    dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
+    return {
+        "mean_temperature_k": {f"{t:g}": float(heat.mean[s]) for t, s in dem_at.items()},
+        "probes_k": {p: {f"{t:g}": float(heat.cells[s, c]) for t, s in dem_at.items()}
+                     for c, p in enumerate(probes)},
+        "wall_time_s": heat.wall_time,
+        "steps": [{"until_s": u, "dt_s": d} for u, d in heat.steps],
+        "stepping": heat.counts or {"steps": len(heat.times) - 1},
+        "scheme": heat.scheme, "energy_balance_residual": heat.energy_residual,
+        "heat_in_j_per_m": heat.heat_in_j,
+        "disks_without_contact": int(np.count_nonzero(~heat.active)),
+        "explicit_check": checks.explicit, "coupled_dem": checks.coupled,
+    }
+
+
+def _subregion_summary(packing: Packing, maps: SubregionMaps, answer: ServiceAnswer,
+                       outside: str) -> dict:
+    k = packing.spec.material.conductivity
+    ml_k, inside = answer.conductivity, answer.inside
+    kd = 100.0 * (ml_k[..., :2] / (k * maps.conductivity[..., :2]) - 1.0)
+    return {
+        "porosity": maps.porosity.round(5).tolist(),
+        "f": maps.scalar_fabric.round(5).tolist(),
+        "kxx": (k * maps.conductivity[..., 0]).round(4).tolist(),
+        "kyy": (k * maps.conductivity[..., 1]).round(4).tolist(),
+        "kxy": (k * maps.conductivity[..., 2]).round(4).tolist(),
+        "contacts": maps.contacts.tolist(),
+        "with_ml": {"kxx": ml_k[..., 0].round(4).tolist(),
+                    "kyy": ml_k[..., 1].round(4).tolist()},
+        "outside_validity": int(np.count_nonzero(~inside)),
+        "outside_cells": [[int(r), int(c)] for r, c in np.argwhere(~inside)],
+        "outside_action": outside,
+        "ml_minus_direct_percent": {"kxx": float(kd[..., 0].mean()),
+                                    "kyy": float(kd[..., 1].mean()),
+                                    "largest": float(kd.flat[np.argmax(np.abs(kd))])},
+    }
+
+
+def _speedup(heat_wall: float, run: dict, coupled: dict | None) -> dict:
+    fvm_time = run["solver"]["time_steps_s"]
+    out = {"fvm_steps_over_frozen_dem": heat_wall / max(fvm_time, 1e-12),
+           "fvm_run_over_frozen_dem": heat_wall / run["wall_time_s"]}
+    if coupled is not None:
+        dem = coupled["extrapolated_5000_s_heating_s"]
+        out.update(fvm_steps_over_coupled_dem=dem / max(fvm_time, 1e-12),
+                   fvm_run_over_coupled_dem=dem / run["wall_time_s"])
+    return out
+
+
+def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
+                   progress=None, db: Path | None = None) -> ValidationResult:
+    """Stages 2–5 of the validation scene on ``packing``: the DEM reference, its checks, the
+    FVM without ML and with ML, the comparison and (``settings.resolution_check``) the
+    resolution check."""
+    t_start = time.perf_counter()
+    reference = dem_reference(packing, settings, progress)
+    settings = reference.settings
+    maps, heat, probes = reference.maps, reference.heat, reference.probes
+    spec = packing.spec
+    walls = dict(reference.walls)
+    checks = run_checks(packing, reference)
+    walls["checks"] = checks.wall_time
+
+    # 4. the FVM without ML (direct K) and with ML (the service)
+    runs = {"without_ml": run_fvm(packing, reference, direct_conductivity(packing, maps))}
+    walls["fvm_without_ml"] = runs["without_ml"]["wall_time_s"]
+    runs["with_ml"], answer = run_with_ml(packing, reference, model, walls)
 
     # 5. the comparison
     result_runs: dict[str, dict] = {}
@@ -349,95 +521,38 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
-    dem_fields, profiles = reference.dem_fields, reference.profiles
-    dem_times = heat.times  # every DEM step, for the report's curves
-    dem_series = {"mean": heat.mean, **{name: heat.cells[:, c]
-                                        for c, name in enumerate(probes)}}
-    after = resolved_after(packing, reference)
-    dem_at = {t: int(np.argmin(np.abs(heat.times - t))) for t in OUTPUT_TIMES}
-    resolution: dict[str, Any] | None = None
-    if settings.resolution_check:
-        fine = replace(settings, nx=2 * nx, ny=2 * ny, fvm_dt=settings.fvm_dt / 4,
-                       fvm_tolerance=None)  # fixed steps: indexed by step below
-        t0 = time.perf_counter()
-        arrays = run_scene(fvm_scene(packing, maps, fine, probes, direct), BASE_SCENE.parent,
-                           keep_arrays=True)["arrays"]
-        step_of = heat.times / fine.fvm_dt
-        common = np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM steps that are fine steps
-        signed = (arrays["mean"][np.rint(step_of[common]).astype(int)] - heat.mean[common])
-        d = 100.0 * np.abs(signed) / TEMPERATURE_SCALE
-        late = heat.times[common] >= after
-        resolution = {"grid": f"{fine.nx} × {fine.ny}", "dt_s": fine.fvm_dt,
-                      "mean_all": float(d.max()), "mean_resolved": float(d[late].max()),
-                      "at_time_s": float(heat.times[common][np.argmax(d)]),
-                      "signed_at_max": float(signed[np.argmax(d)]),
-                      "after_s": after, "base_mean_all": errors["without_ml"]["mean"],
-                      "steady": steady_check(packing, maps, grid),
-                      "wall_time_s": time.perf_counter() - t0}
-        if db is not None and Path(db).is_file():
-            resolution["database"] = database_comparison(Path(db), maps, ml_k, k)
-    kd = 100.0 * (ml_k[..., :2] / (k * maps.conductivity[..., :2]) - 1.0)
-    dem_summary = {
-        "mean_temperature_k": {f"{t:g}": float(heat.mean[s]) for t, s in dem_at.items()},
-        "probes_k": {p: {f"{t:g}": float(heat.cells[s, c]) for t, s in dem_at.items()}
-                     for c, p in enumerate(probes)},
-        "wall_time_s": heat.wall_time,
-        "steps": [{"until_s": u, "dt_s": d} for u, d in heat.steps],
-        "stepping": heat.counts or {"steps": len(heat.times) - 1},
-        "scheme": heat.scheme, "energy_balance_residual": heat.energy_residual,
-        "heat_in_j_per_m": heat.heat_in_j,
-        "disks_without_contact": int(np.count_nonzero(~heat.active)),
-        "explicit_check": explicit, "coupled_dem": coupled,
-    }
+    resolution = (resolution_check(packing, reference, errors["without_ml"]["mean"], answer, db)
+                  if settings.resolution_check else None)
     walls["total"] = time.perf_counter() - t_start
-    fvm_time = runs["without_ml"]["solver"]["time_steps_s"]
     summary = {
-        "packing": {"particles": packing.n, "width_m": w, "height_m": h,
+        "packing": {"particles": packing.n, "width_m": spec.width, "height_m": spec.height,
                     "porosity": float(maps.porosity.mean()),
                     "box_porosity": packing.box_porosity(),
                     "converged": packing.provenance.get("equilibrium", {}).get("converged"),
                     "key": spec.key()},
-        "subregions": {
-            "porosity": maps.porosity.round(5).tolist(),
-            "f": maps.scalar_fabric.round(5).tolist(),
-            "kxx": (k * maps.conductivity[..., 0]).round(4).tolist(),
-            "kyy": (k * maps.conductivity[..., 1]).round(4).tolist(),
-            "kxy": (k * maps.conductivity[..., 2]).round(4).tolist(),
-            "contacts": maps.contacts.tolist(),
-            "with_ml": {"kxx": ml_k[..., 0].round(4).tolist(),
-                        "kyy": ml_k[..., 1].round(4).tolist()},
-            "outside_validity": int(np.count_nonzero(~inside)),
-            "outside_cells": [[int(r), int(c)] for r, c in np.argwhere(~inside)],
-            "outside_action": settings.outside,
-            "ml_minus_direct_percent": {"kxx": float(kd[..., 0].mean()),
-                                        "kyy": float(kd[..., 1].mean()),
-                                        "largest": float(kd.flat[np.argmax(np.abs(kd))])},
-        },
+        "subregions": _subregion_summary(packing, maps, answer, settings.outside),
         "grid": {"nx": settings.nx, "ny": settings.ny, "dt_s": settings.fvm_dt},
         "probes_m": {name: list(p) for name, p in probes.items()},
-        "probe_cells": {name: [int(c) for c in w] for name, w in zip(probes, windows)},
-        "dem": dem_summary,
+        "probe_cells": {name: [int(c) for c in w] for name, w in zip(probes,
+                                                                   reference.windows)},
+        "dem": _dem_summary(reference, checks),
         "fvm": result_runs,
         "errors_percent": errors,
-        "errors_percent_resolved": {"after_s": after, **errors_late},
+        "errors_percent_resolved": {"after_s": resolved_after(packing, reference),
+                                    **errors_late},
         "profile_rms_k": profile_rms,
         **({"resolution_check": resolution} if resolution else {}),
-        "model": {"sha256": card.get("sha256"), "path": str(model)},
-        "speedup": {"fvm_steps_over_frozen_dem": heat.wall_time / max(fvm_time, 1e-12),
-                    "fvm_run_over_frozen_dem": heat.wall_time
-                    / runs["without_ml"]["wall_time_s"],
-                    **({} if coupled is None else {
-                        "fvm_steps_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
-                        / max(fvm_time, 1e-12),
-                        "fvm_run_over_coupled_dem": coupled["extrapolated_5000_s_heating_s"]
-                        / runs["without_ml"]["wall_time_s"]})},
+        "model": {"sha256": answer.card.get("sha256"), "path": str(model)},
+        "speedup": _speedup(heat.wall_time, runs["without_ml"], checks.coupled),
         "wall_time_s": walls,
     }
-    summary["arrays"] = {"heat": heat, "dem_fields": dem_fields, "maps": maps,
-                         "ml_k": ml_k, "inside": inside, "grid": grid, "runs": runs,
-                         "dem_series": dem_series, "dem_times": dem_times,
-                         "profiles": profiles}
-    return summary
+    arrays = ReportArrays(
+        heat=heat, dem_fields=reference.dem_fields, maps=maps, ml_k=answer.conductivity,
+        inside=answer.inside, grid=reference.grid, runs=runs,
+        dem_series={"mean": heat.mean, **{name: heat.cells[:, c]
+                                          for c, name in enumerate(probes)}},
+        dem_times=heat.times, profiles=reference.profiles)
+    return ValidationResult(summary, arrays)
 
 
 def database_comparison(db_path: Path, maps: SubregionMaps, ml_k: np.ndarray,
@@ -445,9 +560,6 @@ def database_comparison(db_path: Path, maps: SubregionMaps, ml_k: np.ndarray,
     """The database's own trend at the sub-regions' (η, f): a quadratic least-squares fit of
     its K̃xx, K̃yy (with the 90° twins) in (η, f), against the service's and the sub-regions'
     K. Mean relative differences, %."""
-    from grainheat.db.export import dataset
-    from grainheat.db.store import Store
-
     with Store(db_path) as store:
         data = dataset(store, "rot90")
 
@@ -475,13 +587,6 @@ def steady_check(packing: Packing, maps: SubregionMaps, grid) -> dict:
     insulated), the heat flow W/m through it in each model. The DEM's includes its wall
     contacts at both ends; the FVM's is the same 80 × 16 discretization as the transient runs.
     A ratio below 1 means Eq. 17's K conducts more than the disks' own network."""
-    import scipy.sparse as sp
-    import scipy.sparse.linalg as spla
-
-    from grainheat.clients.fvm.operators import BoundaryCondition
-    from grainheat.clients.fvm.solver import solve_steady
-    from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
-
     material = packing.spec.material
     mass = material.density * np.pi * packing.radius**2
     xc, yc = grid.centres()

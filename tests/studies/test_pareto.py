@@ -5,7 +5,7 @@ import math
 import subprocess
 import sys
 
-from grainheat.clients.scenes.validation.pareto import cheapest_within, pareto_front
+from grainheat.clients.studies.pareto import cheapest_within, pareto_front
 
 
 def _point(t, a, b, m):
