@@ -13,15 +13,19 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import socket
 import statistics
 import subprocess
 import sys
 import time
 from typing import Any
 
+import httpx
 import numpy as np
 
 from grainheat.services.inference.launch import free_port, start_service, stop_service
+
+from .client import ConductivityClient
 
 BINARY = "application/x-grainheat-columns"
 
@@ -70,12 +74,10 @@ def _best_median(fn, count: int) -> float:
 
 
 def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int = 4) -> dict:
-    import httpx
-
-    from grainheat.services.inference.registry import default_model_path
-    from grainheat.services.inference.surrogate import Surrogate
-
-    from .client import ConductivityClient
+    # the load clients are spawned processes that import this module: the model's stack
+    # (onnxruntime, numba) and the database's (h5py) stay out of their start-up
+    from grainheat.services.inference.registry import default_model_path  # noqa: PLC0415 (start-up of the load clients: h5py)
+    from grainheat.services.inference.surrogate import Surrogate  # noqa: PLC0415 (start-up of the load clients: onnxruntime, numba)
 
     model = Surrogate(default_model_path())
     rng = np.random.default_rng(0)
@@ -126,8 +128,6 @@ def run_serve_benchmark(repeats: int = 200, seconds: float = 5.0, clients: int =
 
 
 def _start_echo():
-    import httpx
-
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "grainheat.services.inference.echo",
                              str(port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -147,8 +147,6 @@ def _load(url: str, stop_at: float, results) -> None:
     """One load client: keep-alive HTTP/1.1 on a raw socket, the request bytes built once,
     so the client's own CPU per request is a few µs (httpx spends ~0.3 ms, which on two
     shared cores would measure the client, not the server)."""
-    import socket
-
     body, headers = _bodies(np.random.default_rng(1), 1280)["binary"]
     host, port = url.removeprefix("http://").split(":")
     request = ("POST /v1/conductivity HTTP/1.1\r\nhost: 127.0.0.1\r\n"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import lapack
 
 
 def bandwidth_order(nx: int, ny: int) -> np.ndarray:
@@ -26,8 +27,6 @@ def strictly_diagonally_dominant(matrix: sp.spmatrix) -> bool:
 def cholesky_band(matrix: sp.spmatrix, width: int) -> np.ndarray | None:
     """The upper banded Cholesky factor [width + 1, n] of a symmetric matrix, or None if it
     is not positive definite."""
-    from scipy.linalg import lapack
-
     coo = sp.triu(matrix).tocoo()
     n = matrix.shape[0]
     ab = np.zeros((width + 1, n))
@@ -42,8 +41,6 @@ def march(n_steps: int, chol: np.ndarray, c_dt: np.ndarray, source: np.ndarray,
           snapshots: np.ndarray) -> None:
     """Implicit-Euler steps T ← (C/dt + A)⁻¹ (C/dt T + b) in permuted order, recording as
     :func:`.banded.march` does (``temperature`` is updated in place)."""
-    from scipy.linalg import lapack
-
     total = weights.sum()
     wanted = {int(s): k for k, s in enumerate(snapshot_steps)}
     state = temperature

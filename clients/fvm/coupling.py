@@ -108,7 +108,7 @@ class OnnxProvider:
     """
 
     def __init__(self, model_path, outside: str = "clamp"):
-        from grainheat.services.inference.surrogate import Surrogate
+        from grainheat.services.inference.surrogate import Surrogate  # noqa: PLC0415 (the serve extra: onnxruntime)
 
         self.surrogate = Surrogate(model_path)
         self.outside = outside
@@ -128,7 +128,7 @@ class HttpProvider:
     :class:`OnnxProvider` for the same model, from any process or machine."""
 
     def __init__(self, url: str, token: str | None = None, outside: str = "clamp"):
-        from grainheat.clients.api.client import ConductivityClient
+        from grainheat.clients.api.client import ConductivityClient  # noqa: PLC0415 (the serve extra: httpx)
 
         self.client = ConductivityClient(url, token=token, binary_from=1)  # binary: no parsing
         self.outside = outside
@@ -136,7 +136,7 @@ class HttpProvider:
         self.model_sha256 = None
 
     def conductivity(self, cells, porosity, fabric, k):
-        import httpx
+        import httpx  # noqa: PLC0415 (the serve extra)
 
         fabric = np.asarray(fabric, dtype=float)
         arg = fabric[:, 0] - fabric[:, 1] if np.all(fabric[:, 2] == 0) else fabric

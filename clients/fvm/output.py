@@ -28,10 +28,10 @@ def write_outputs(out: Path, grid: Grid, solver, times, mean_series, probe_serie
 
 
 def _map(path: Path, grid: Grid, temperature: np.ndarray, t: float) -> Path:
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 (the plots extra)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     lx = grid.x_faces[-1] - grid.x_faces[0]
     ly = grid.y_faces[-1] - grid.y_faces[0]
@@ -51,7 +51,7 @@ def _map(path: Path, grid: Grid, temperature: np.ndarray, t: float) -> Path:
 
 def _vtk(path: Path, grid: Grid, temperature: np.ndarray, solver, micro) -> Path:
     """An unstructured quad mesh with cell data (ParaView opens .vtu)."""
-    import meshio
+    import meshio  # noqa: PLC0415 (the plots extra)
 
     xs, ys = np.meshgrid(grid.x_faces, grid.y_faces)
     points = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])

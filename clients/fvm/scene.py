@@ -36,6 +36,7 @@ Sides not given are insulated.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Literal
 
@@ -43,8 +44,9 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from grainheat.services.contracts.limits import MAX_CELLS, MAX_MEMORY_GIB, MAX_STEPS  # fvm run's
+from grainheat.services.toml_config import load_toml_model
 
-from .coupling import FieldProvider, Microstructure
+from .coupling import FieldProvider, HttpProvider, Microstructure, OnnxProvider
 from .grid import Grid
 
 Table = list[list[float]]
@@ -322,8 +324,6 @@ class Scene(_Strict):
 
 def load_scene(path: Path) -> tuple[Scene, Path]:
     """Parse and validate a scene file; errors name the field (:class:`SceneError`)."""
-    from grainheat.services.toml_config import load_toml_model
-
     return load_toml_model(path, Scene, SceneError), Path(path).parent
 
 
@@ -384,9 +384,7 @@ def microstructure_of(spec: MicrostructureSpec, grid: Grid, k: float, base: Path
 
 def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
     if spec.provider == "onnx":
-        from grainheat.services.inference.registry import default_model_path
-
-        from .coupling import OnnxProvider
+        from grainheat.services.inference.registry import default_model_path  # noqa: PLC0415 (start-up of fvm run: h5py)
 
         model = base / spec.model if spec.model else default_model_path()
         try:
@@ -394,10 +392,6 @@ def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
         except ValueError as err:
             raise SceneError(f"conductivity.model: {err}") from None
     if spec.provider == "http":
-        import os
-
-        from .coupling import HttpProvider
-
         url = spec.url or os.environ.get("GRAINHEAT_URL")
         if not url:
             raise SceneError("conductivity.url: the http provider needs the service URL "

@@ -15,6 +15,7 @@ from .coupling import Microstructure, OnlineCoupling
 from .grid import Grid
 from .maximum_principle import maximum_principle
 from .operators import SIDES, BoundaryCondition
+from .output import write_outputs
 from .scene import ProfileSpec, Scene, microstructure_of, provider_of
 
 CHUNK_STEPS = 1000  # steps per compiled call between progress updates
@@ -218,8 +219,6 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                    "warnings": solver.stats.warnings},
     }
     if out is not None:
-        from .output import write_outputs
-
         result["files"] = write_outputs(Path(out), grid, solver, times, mean_series,
                                         probe_series, snapshots, profiles, micro)
     if keep_arrays:

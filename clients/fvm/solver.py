@@ -18,6 +18,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from grainheat.services.stepping import integrate_adaptive
+
+from .cholesky import bandwidth_order, cholesky_band, strictly_diagonally_dominant
+from .cholesky import march as cholesky_march
 from .grid import Grid
 from .operators import BoundaryCondition, Operator, assemble
 
@@ -227,11 +231,9 @@ class TransientSolver:
         c_dt = (self.capacity / self.dt)[perm]
         source = (self.operator.source + self.volume_source)[perm]
         if isinstance(factors, np.ndarray):  # symmetric: LAPACK's Cholesky, no numba
-            from .cholesky import march as cholesky_march
-
             cholesky_march(n_steps, factors, c_dt, source, temperature, *recording)
         else:
-            from .banded import march
+            from .banded import march  # noqa: PLC0415 (start-up of fvm run: numba, only for the banded LU)
 
             lower, upper, inv_diag = factors
             march(n_steps, lower, upper, inv_diag, c_dt, source, temperature, *recording)
@@ -255,8 +257,6 @@ class TransientSolver:
         "snapshots": {output time or the end: T [n]}, "counts": steps, rejections, solves,
         factorizations, the steady-state stop}.
         """
-        from grainheat.services.stepping import integrate_adaptive
-
         probe_cells = np.asarray(probe_cells, dtype=np.int64)
         stats = self.stats
 
@@ -302,8 +302,6 @@ class TransientSolver:
             grid = self.grid
             width = min(grid.nx, grid.ny) + (1 if np.any(self.conductivity[:, 2]) else 0)
             matrix = sp.diags(self.capacity / self.dt) + self.operator.matrix
-            from .cholesky import bandwidth_order, strictly_diagonally_dominant
-
             if width > 64 or not strictly_diagonally_dominant(matrix):
                 self._banded = False
                 return None
@@ -313,11 +311,9 @@ class TransientSolver:
             permuted = matrix.tocsr()[perm][:, perm]
             factors = None
             if abs(permuted - permuted.T).max() <= 1e-14 * abs(permuted).max():
-                from .cholesky import cholesky_band
-
                 factors = cholesky_band(permuted, width)  # LAPACK, nothing to compile
             if factors is None:
-                from .banded import band_lu, split_factors, to_band
+                from .banded import band_lu, split_factors, to_band  # noqa: PLC0415 (start-up of fvm run: numba, only for the banded LU)
 
                 band = to_band(permuted, width)
                 band_lu(band, width)
@@ -340,7 +336,7 @@ class TransientSolver:
 
 def _load_march(lower, upper, inv_diag) -> None:
     """Call the compiled march for zero steps (loads it from numba's cache)."""
-    from .banded import march
+    from .banded import march  # noqa: PLC0415 (start-up of fvm run: numba, only for the banded LU)
 
     n = inv_diag.shape[0]
     march(0, lower, upper, inv_diag, np.ones(n), np.zeros(n), np.zeros(n),
@@ -358,7 +354,7 @@ def solve_steady(grid: Grid, conductivity, bcs: dict[str, BoundaryCondition],
 
 def _krylov(matrix: sp.csc_matrix, symmetric: bool, rtol: float = 1e-10):
     """An AMG-preconditioned Krylov solve (relative residual ``rtol``), warm-started."""
-    import pyamg
+    import pyamg  # noqa: PLC0415 (start-up of fvm run: ~40 ms, only for linear_solver="amg")
 
     csr = matrix.tocsr()
     hierarchy = pyamg.smoothed_aggregation_solver(csr, symmetry="symmetric" if symmetric

@@ -1,0 +1,2 @@
+"""Runnable scenes: ``uniform_bed`` and ``bed_map`` (``grainheat scene ...``) and the
+``validation`` scene (``grainheat validate``)."""

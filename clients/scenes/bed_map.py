@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from grainheat.services.cli_common import add_json_flag
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -23,8 +25,6 @@ COLUMNS, ROWS = 10, 2
 
 
 def register(scene_sub: argparse._SubParsersAction) -> None:
-    from grainheat.services.cli_common import add_json_flag
-
     p = scene_sub.add_parser("bed-map", help="a 10 × 2 sub-region bed from the database, FVM "
                                              "with direct K and with K from the service")
     p.add_argument("--db", type=Path, default=None)
@@ -36,7 +36,7 @@ def register(scene_sub: argparse._SubParsersAction) -> None:
 
 def target_map() -> tuple[np.ndarray, np.ndarray]:
     """Wanted (η, f) per sub-region, [rows, columns] (row 0 at the bottom)."""
-    import numpy as np
+    import numpy as np  # noqa: PLC0415 (start-up of --help)
 
     x = (np.arange(COLUMNS) + 0.5) / COLUMNS
     wall = np.abs(2 * x - 1) ** 3  # 0 in the middle, 1 at the lateral walls
@@ -47,7 +47,7 @@ def target_map() -> tuple[np.ndarray, np.ndarray]:
 
 def pick_rves(data: dict, eta: np.ndarray, f: np.ndarray) -> dict:
     """For each sub-region the dataset row (RVE or twin) nearest to the wanted (η, f)."""
-    import numpy as np
+    import numpy as np  # noqa: PLC0415 (start-up of --help)
 
     scale = np.array([0.08, 0.18])  # the data's spans in η and f
     points = np.column_stack([data["porosity"], data["f"]]) / scale
@@ -61,11 +61,13 @@ def pick_rves(data: dict, eta: np.ndarray, f: np.ndarray) -> dict:
 
 
 def cmd_bed_map(args: argparse.Namespace) -> dict:
-    from grainheat.clients.fvm.scene import ConductivitySpec, MicrostructureSpec, load_scene
-    from grainheat.clients.fvm.simulation import run_scene
-    from grainheat.db.export import dataset
-    from grainheat.db.store import Store, default_db_path
-    from grainheat.services.inference.registry import default_model_path
+    # the dispatcher imports this module at --help to register the command: numpy, the FVM,
+    # the database (h5py) and the service's launcher (httpx) are imported here
+    from grainheat.clients.fvm.scene import ConductivitySpec, MicrostructureSpec, load_scene  # noqa: PLC0415 (start-up of --help)
+    from grainheat.clients.fvm.simulation import run_scene  # noqa: PLC0415 (start-up of --help)
+    from grainheat.db.export import dataset  # noqa: PLC0415 (start-up of --help)
+    from grainheat.db.store import Store, default_db_path  # noqa: PLC0415 (start-up of --help)
+    from grainheat.services.inference.registry import default_model_path  # noqa: PLC0415 (start-up of --help)
 
     t0 = time.perf_counter()
     db = args.db or default_db_path()
@@ -86,7 +88,7 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
                                          kxy=(k * pick["kxy"]).tolist())})
     out = args.out
     without_ml = run_scene(direct, base, out / "without_ml" if out else None)
-    from grainheat.services.inference.launch import start_service, stop_service
+    from grainheat.services.inference.launch import start_service, stop_service  # noqa: PLC0415 (start-up of --help; httpx)
 
     proc, url = start_service(model)
     try:

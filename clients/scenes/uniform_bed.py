@@ -13,13 +13,14 @@ import argparse
 import time
 from pathlib import Path
 
+from grainheat.services.cli_common import add_json_flag
+from grainheat.services.rve.runner import run_with_bar, write_files
+
 BASE_SCENE = Path(__file__).with_name("baseline_isotropic.toml")
 
 
 def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
     """Add ``grainheat scene`` and its uniform-bed scene; returns the scene group."""
-    from grainheat.services.cli_common import add_json_flag
-
     scene = sub.add_parser("scene", help="runnable multiscale scenes").add_subparsers(
         dest="scene_command", required=True, metavar="SCENE")
     p = scene.add_parser("uniform-bed", help="one RVE's K (directly homogenized) heats the "
@@ -35,9 +36,10 @@ def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
 
 
 def cmd_uniform_bed(args: argparse.Namespace) -> dict:
-    from grainheat.clients.fvm.scene import ConductivitySpec, MicrostructureSpec, load_scene
-    from grainheat.clients.fvm.simulation import run_scene
-    from grainheat.services.rve.runner import run_with_bar, write_files
+    # the dispatcher imports this module at --help to register the command: numpy, the FVM and
+    # the database (h5py) are imported here
+    from grainheat.clients.fvm.scene import ConductivitySpec, MicrostructureSpec, load_scene  # noqa: PLC0415 (start-up of --help)
+    from grainheat.clients.fvm.simulation import run_scene  # noqa: PLC0415 (start-up of --help)
 
     t0 = time.perf_counter()
     rve = run_with_bar(args)
@@ -54,7 +56,7 @@ def cmd_uniform_bed(args: argparse.Namespace) -> dict:
         "conductivity": ConductivitySpec(provider="field", **tensor)})
     fvm = run_scene(scene, base, args.out / "fvm" if args.out else None)
     result = {"rve": rve.summary(), "conductivity_w_per_m_k": tensor, "fvm": fvm}
-    from grainheat.services.inference.registry import default_model_path
+    from grainheat.services.inference.registry import default_model_path  # noqa: PLC0415 (start-up of --help)
 
     if default_model_path().exists():
         ml_scene = scene.model_copy(update={"conductivity": ConductivitySpec(provider="onnx")})

@@ -7,7 +7,14 @@ default. The tokens come from the environment only (a flag would show in ``ps``)
 from __future__ import annotations
 
 import argparse
+import logging
 from pathlib import Path
+
+from pydantic import ValidationError
+
+from grainheat.services.contracts.errors import ParameterError, describe_validation_error
+
+from .flags import TUNABLE  # plain data: no pydantic-settings at registration
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,8 +27,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", type=Path, default=None,
                    help="the database: its newest model is served by default, and a reload by "
                         "sha256 looks models up in it (default: the shipped database)")
-    from .flags import TUNABLE  # plain data: no pydantic-settings at registration
-
     for name, (kind, default, help_text) in TUNABLE.items():
         flag = "--" + name.replace("_", "-")
         text = f"{help_text} (default {default}; env GRAINHEAT_{name.upper()})"
@@ -32,24 +37,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_serve(args: argparse.Namespace) -> dict:
-    import logging
-
-    from pydantic import ValidationError
-
-    from grainheat.services.contracts.errors import ParameterError, describe_validation_error
-
+    # Imported when the command runs: registering it (``grainheat --help``) must not load the
+    # web stack, pydantic-settings, onnxruntime, numba or h5py, and without the serve extra
+    # the command says what is missing instead of failing at import.
     try:
         import uvicorn
 
         from .app import create_app
-        from .protocol import guarded_protocol
+        from .http_guard import guarded_protocol
         from .settings import ServiceSettings
     except ImportError as err:
         raise ParameterError(f"grainheat serve needs the serve extra ({err.name} is missing): "
                              "pip install 'grainheat[serve]'") from None
-
-    from .flags import TUNABLE
-    from .registry import choose_model
+    from .registry import choose_model  # the database's store: h5py
+    from .surrogate import Surrogate  # numba and onnxruntime
 
     given = {name: getattr(args, name) for name in TUNABLE if getattr(args, name) is not None}
     try:
@@ -57,8 +58,6 @@ def cmd_serve(args: argparse.Namespace) -> dict:
                                             db_path=args.db, **given)
     except ValidationError as err:
         raise ParameterError(describe_validation_error(ServiceSettings, err)) from None
-    from .surrogate import Surrogate
-
     Surrogate(settings.model_path)  # refuse a bad model before binding the port
     if settings.access_log:
         handler = logging.StreamHandler()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import uvicorn
+
 
 async def app(scope, receive, send):
     if scope["type"] != "http":
@@ -20,7 +22,5 @@ async def app(scope, receive, send):
 
 
 if __name__ == "__main__":
-    import uvicorn
-
     uvicorn.run(app, host="127.0.0.1", port=int(sys.argv[1]), log_level="warning",
                 access_log=False)

@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import httpx
+
 
 def free_port() -> int:
     with socket.socket() as s:
@@ -21,8 +23,6 @@ def start_service(model: Path | None = None, *args: str, env: dict | None = None
 
     Without ``env`` the child inherits this environment less ``GRAINHEAT_API_TOKEN``.
     """
-    import httpx
-
     port = free_port()
     cmd = [sys.executable, "-m", "grainheat.clients.cli", "serve", "--host", "127.0.0.1",
            "--port", str(port), *(["--model", str(model)] if model else []), *args]

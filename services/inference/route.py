@@ -1,6 +1,6 @@
 """``POST /v1/conductivity`` as a raw ASGI handler: the hot path skips FastAPI's routing,
 dependency resolution and response classes (its OpenAPI entry is still generated from the
-request and response models of :mod:`.schemas`, see :mod:`.app`).
+request and response models of :mod:`.schemas`, see :mod:`.routes.docs`).
 
 Order of work, cheapest refusal first: method, token, model, content type, declared sizes
 (body bytes; for binary the item count) before reading; the body is read with a size limit

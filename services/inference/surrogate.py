@@ -22,6 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import onnxruntime as ort
 
 from ..contracts.card import ModelFileError, ValidityRegion, load_card
 from ..contracts.wire import DEFAULT_MODE, MODES
@@ -56,8 +57,6 @@ class Surrogate:
     """A loaded, verified model: ``Surrogate(path)`` refuses a file that fails its card."""
 
     def __init__(self, path: Path, threads: int = 1):
-        import onnxruntime as ort
-
         self.path = Path(path)
         self.card = load_card(self.path)
         self.region = ValidityRegion.from_card(self.card)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .model import Surrogate
+from .model import SurrogateNet
 from .train import predict
 
 INPUT, OUTPUT = "porosity_fabric", "conductivity"
@@ -25,7 +25,7 @@ class ParityError(RuntimeError):
     """onnxruntime and torch disagree beyond the stated tolerance."""
 
 
-def export_onnx(model: Surrogate, path: Path) -> Path:
+def export_onnx(model: SurrogateNet, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     model.eval()
@@ -41,7 +41,7 @@ def export_onnx(model: Surrogate, path: Path) -> Path:
     return path
 
 
-def parity_check(model: Surrogate, path: Path, box_min, box_max, seed: int = 0,
+def parity_check(model: SurrogateNet, path: Path, box_min, box_max, seed: int = 0,
                  samples: int = 2000) -> dict:
     """Compare onnxruntime and torch on random (η, f) inside the box and far outside it."""
     import onnxruntime as ort

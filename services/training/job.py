@@ -11,7 +11,7 @@ import numpy as np
 from grainheat.db.export import dataset, dataset_hash
 from grainheat.db.store import Store
 
-from ..contracts.card import ValidityRegion, probe_points, write_card
+from ..contracts.card import ValidityRegion, probe_inputs, write_card
 from .dataset import split_by_rve
 
 MODEL_NAME = "surrogate.onnx"
@@ -20,7 +20,7 @@ MODEL_NAME = "surrogate.onnx"
 def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
                  figures: Path | None = None, validation: float = 0.2) -> dict:
     from .export import PARITY_ATOL, PARITY_RTOL, export_onnx, parity_check
-    from .inference_free import onnx_predictor
+    from .onnx_predictor import onnx_predictor
     from .train import train
 
     t0 = time.perf_counter()
@@ -37,7 +37,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     from grainheat.services.rve.protocol import CODE_VERSION
 
     predict = onnx_predictor(model_path)  # one session for the probes and the figures
-    probes = probe_points(region)
+    probes = probe_inputs(region)
     answers = predict(probes)
 
     card: dict[str, Any] = {

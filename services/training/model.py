@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 
-class Surrogate(nn.Module):
+class SurrogateNet(nn.Module):
     x_centre: torch.Tensor  # registered buffers: the input scaling travels with the graph
     x_half_span: torch.Tensor
 

@@ -11,19 +11,19 @@ import numpy as np
 import torch
 
 from .dataset import Split, r_squared, rmse
-from .model import Surrogate
+from .model import SurrogateNet
 
 
 @dataclass
 class TrainingResult:
-    model: Surrogate
+    model: SurrogateNet
     history: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
 
 
-def predict(model: Surrogate, x: np.ndarray) -> np.ndarray:
+def predict(model: SurrogateNet, x: np.ndarray) -> np.ndarray:
     with torch.no_grad():
         return model(torch.tensor(np.asarray(x), dtype=torch.float32)).double().numpy()
 
@@ -34,7 +34,7 @@ def train(split: Split, seed: int = 0, epochs: int = 5000, learning_rate: float 
     torch.use_deterministic_algorithms(True)
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    model = Surrogate(split.x_train.min(axis=0), split.x_train.max(axis=0), hidden)
+    model = SurrogateNet(split.x_train.min(axis=0), split.x_train.max(axis=0), hidden)
     # targets scaled to unit variance for the loss; the scale is folded back into the output
     y_mean = split.y_train.mean(axis=0)
     y_std = split.y_train.std(axis=0)

@@ -239,7 +239,8 @@ def test_fvm_http_provider_equals_in_process(server, tmp_path):
     in-process gives the same temperatures (the same float32 network)."""
     from pathlib import Path
 
-    from grainheat.clients.fvm.scene import load_scene, run_scene
+    from grainheat.clients.fvm.scene import load_scene
+    from grainheat.clients.fvm.simulation import run_scene
 
     scenes = Path(__file__).resolve().parents[2] / "clients" / "scenes"
     text = (scenes / "baseline_isotropic.toml").read_text().replace(

@@ -60,7 +60,7 @@ def test_outside_modes(surrogate):
     assert inside.tolist() == [True, False] and np.all(k[:, :2] > 0)
     with pytest.raises(NonPhysicalError, match=r"physical range .* 1 items .*\[1\]"):
         surrogate.conductivity(eta, f, 100.0, mode="extrapolate")  # K̃ < 0 at η = 0.30
-    from grainheat.services.training.inference_free import onnx_predictor
+    from grainheat.services.training.onnx_predictor import onnx_predictor
 
     # the reason: the network itself answers K̃xx < 0 there (docs/inference.md quotes it)
     assert onnx_predictor(surrogate.path)(np.array([[0.30, 0.0]]))[0, 0] < 0

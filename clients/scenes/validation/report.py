@@ -20,7 +20,7 @@ RUN_STYLES = {"without_ml": dict(color="tab:blue", ls="--"),
 
 
 def _disks(ax, packing, values=None, cmap="inferno", vmin=0.0, vmax=100.0):
-    from matplotlib.collections import EllipseCollection
+    from matplotlib.collections import EllipseCollection  # noqa: PLC0415 (the plots extra)
 
     d = 2 * packing.radius
     coll = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=packing.position,
@@ -55,7 +55,7 @@ def _map(ax, fig, table, extent, title, cmap="viridis", fmt="{:.3f}", vmin=None,
 
 def figure_packing(path: Path, packing, maps, result) -> Path:
     """Fig. 10–11: the packing with its sub-region grid, and the maps of η and f."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     w, h = packing.spec.width, packing.spec.height
     extent = (0, w, 0, h)
@@ -86,7 +86,7 @@ def figure_packing(path: Path, packing, maps, result) -> Path:
 
 def figure_conductivity(path: Path, packing, maps, ml_k, inside) -> Path:
     """Fig. 15: K per sub-region, directly homogenized and from the service, W/(m·K)."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     k = packing.spec.material.conductivity
     extent = (0, packing.spec.width, 0, packing.spec.height)
@@ -115,7 +115,7 @@ def figure_conductivity(path: Path, packing, maps, ml_k, inside) -> Path:
 
 def figure_dem_maps(path: Path, packing, heat) -> Path:
     """Fig. 12: DEM disk temperatures at 500 s and 1000 s."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     fig, axes = plt.subplots(2, 1, figsize=(10, 4.6))
     for ax, t in zip(axes, (500.0, 1000.0)):
@@ -130,7 +130,7 @@ def figure_dem_maps(path: Path, packing, heat) -> Path:
 
 def figure_fvm_maps(path: Path, packing, runs, grid) -> Path:
     """Fig. 18: FVM temperature maps at 500 s and 1000 s, without and with ML."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     extent = (0, packing.spec.width, 0, packing.spec.height)
     fig, axes = plt.subplots(2, 2, figsize=(12, 3.6))
@@ -155,7 +155,7 @@ def _worst_probe(err: dict) -> float:
 def figure_time(path: Path, dem_times, dem_series, runs, errors) -> Path:
     """Figs. 16–17: mean temperature and the probes A and B against time, and the
     differences FVM − DEM in % of 100 K."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
     for col, key in enumerate(("mean", "A", "B")):
@@ -185,7 +185,7 @@ def figure_time(path: Path, dem_times, dem_series, runs, errors) -> Path:
 def figure_profiles(path: Path, dem_fields, runs, grid, profiles) -> Path:
     """Figs. 19–20: vertical profiles through A and B, horizontal profiles at mid-height and
     at the height of A and B; DEM cell means (markers) against the FVM (lines)."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     colors = dict(zip(OUTPUT_TIMES, ("tab:purple", "tab:green", "tab:orange", "tab:brown")))
@@ -210,7 +210,7 @@ def figure_profiles(path: Path, dem_fields, runs, grid, profiles) -> Path:
 
 def write_report(out: Path, result: dict, arrays: ReportArrays, packing) -> dict:
     """``out/validation.md``, ``out/validation.json`` and ``out/figures/validation_*.png``."""
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 (the plots extra)
 
     matplotlib.use("Agg")
     figures = Path(out) / "figures"
