@@ -171,13 +171,16 @@ def test_model_swap_under_load_never_mixes_or_fails(tmp_path, model):
     expected = {model.sha256: 100 * model.dimensionless(eta, f),
                 other.sha256: 100 * other.dimensionless(eta, f)}
     registry = tmp_path / "grainheat.sqlite"  # _second_model registered the second model there
+    swaps = 12  # alternately the registered second model and the configured file
     with running_server("--db", str(registry), model=shipped / "surrogate.onnx") as url:
-        errors, seen = [], []
-        stop = time.time() + 4.0
+        errors, seen, after_swap = [], [], []
+        done = threading.Event()
 
         def load():
             with ConductivityClient(url) as client:
-                while time.time() < stop and len(seen) < 4000:
+                for _ in range(4000):  # bounded: stops when the swaps are done
+                    if done.is_set():
+                        return
                     try:
                         a = client.conductivity(eta, f, 100.0)
                         ok = np.allclose(a.conductivity[:, :2], expected[a.model_sha256],
@@ -189,21 +192,25 @@ def test_model_swap_under_load_never_mixes_or_fails(tmp_path, model):
         threads = [threading.Thread(target=load) for _ in range(4)]
         for t in threads:
             t.start()
-        swaps = 0
-        while time.time() < stop:  # the registered second model, then the configured file
-            body = {"sha256": other.sha256} if swaps % 2 == 0 else {}
-            assert httpx.post(url + "/v1/admin/reload", json=body).status_code == 200
-            swaps += 1
-            time.sleep(0.05)
+        with ConductivityClient(url) as client:
+            for k in range(swaps):
+                target = other.sha256 if k % 2 == 0 else model.sha256
+                body = {"sha256": other.sha256} if k % 2 == 0 else {}
+                assert httpx.post(url + "/v1/admin/reload", json=body).status_code == 200
+                # the swap is complete when its 200 arrives: the next answer is the new model's
+                after_swap.append(client.conductivity(eta, f, 100.0).model_sha256 == target)
+        done.set()
         for t in threads:
             t.join()
-        serving = httpx.get(url + "/readyz").json()["model_sha256"]  # whichever came last
+        assert after_swap == [True] * swaps  # every swap seen by a client that asked after it
+        serving = httpx.get(url + "/readyz").json()["model_sha256"]
+        assert serving == model.sha256  # the last swap re-read the configured file
         second.write_bytes(b"garbage")  # the registered file corrupted: refused, old one stays
         r = httpx.post(url + "/v1/admin/reload", json={"sha256": other.sha256})
         assert r.status_code == 409
         assert httpx.get(url + "/readyz").json()["model_sha256"] == serving
     assert not errors and "mixed" not in seen
-    assert set(seen) == {model.sha256, other.sha256} and swaps > 10
+    assert set(seen) <= {model.sha256, other.sha256}
 
 
 def test_client_retries_until_the_server_is_up():
