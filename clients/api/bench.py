@@ -143,42 +143,48 @@ def _start_echo():
     raise RuntimeError("the echo server did not start")
 
 
-def _load(url: str, stop_at: float, results) -> None:
+def _load(url: str, seconds: float, ready, results) -> None:
     """One load client: keep-alive HTTP/1.1 on a raw socket, the request bytes built once,
     so the client's own CPU per request is a few µs (httpx spends ~0.3 ms, which on two
-    shared cores would measure the client, not the server)."""
+    shared cores would measure the client, not the server). It connects and gets one answer,
+    waits at the ``ready`` barrier for the other clients, then counts answers for ``seconds``
+    (at most 200 000): a client that was slow to spawn starts late, never not at all."""
     body, headers = _bodies(np.random.default_rng(1), 1280)["binary"]
     host, port = url.removeprefix("http://").split(":")
     request = ("POST /v1/conductivity HTTP/1.1\r\nhost: 127.0.0.1\r\n"
                + "".join(f"{k}: {v}\r\n" for k, v in headers.items())
                + f"content-length: {len(body)}\r\n\r\n").encode() + body
+
+    def round_trip(sock: socket.socket) -> None:
+        sock.sendall(request)
+        data = b""
+        while b"\r\n\r\n" not in data:
+            data += sock.recv(1 << 16)
+        head, rest = data.split(b"\r\n\r\n", 1)
+        assert head.startswith(b"HTTP/1.1 200"), head[:100]
+        size = int(head.lower().split(b"content-length: ")[1].split(b"\r\n")[0])
+        while len(rest) < size:
+            rest += sock.recv(1 << 16)
+
     done = 0
     with socket.create_connection((host, int(port))) as sock:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        started = None
-        while time.time() < stop_at and done < 200_000:
-            sock.sendall(request)
-            data = b""
-            while b"\r\n\r\n" not in data:
-                data += sock.recv(1 << 16)
-            head, rest = data.split(b"\r\n\r\n", 1)
-            assert head.startswith(b"HTTP/1.1 200"), head[:100]
-            size = int(head.lower().split(b"content-length: ")[1].split(b"\r\n")[0])
-            while len(rest) < size:
-                rest += sock.recv(1 << 16)
-            if started is None:  # the first answer only opens the window
-                started = time.time()
-            else:
-                done += 1
+        round_trip(sock)  # a warm connection first
+        ready.wait(timeout=120)  # a client that never connects breaks the barrier: no hang
+        started = time.time()
+        while time.time() < started + seconds and done < 200_000:
+            round_trip(sock)
+            done += 1
     results.put((done, started, time.time()))
 
 
 def _concurrent(url: str, clients: int, seconds: float) -> dict:
-    """``clients`` processes (not threads: one GIL would bound the clients, not the server)."""
+    """``clients`` processes (not threads: one GIL would bound the clients, not the server),
+    started together at a barrier once each has a warm connection."""
     context = multiprocessing.get_context("spawn")
     results = context.Queue()
-    stop_at = time.time() + 2.0 + seconds  # spawning takes ~1-2 s; each counts until stop_at
-    procs = [context.Process(target=_load, args=(url, stop_at, results))
+    ready = context.Barrier(clients)
+    procs = [context.Process(target=_load, args=(url, seconds, ready, results))
              for _ in range(clients)]
     for p in procs:
         p.start()
