@@ -100,10 +100,10 @@ def export(store: Store, path: Path, fmt: str, augment: str | None = "rot90",
 
 def plot_maps(store: Store, out: Path) -> list[str]:
     """Scatter maps of K̃xx, K̃yy, K̃xy over the f–η plane (the source's Fig. 7)."""
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 (the plots extra)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     data = dataset(store, "rot90")
     out = Path(out)

@@ -111,7 +111,7 @@ class Store:
     # ------------------------------------------------------------------ specs and jobs
     def enqueue(self, specs, campaign: str) -> int:
         """Add specs (``RveSpec``) as pending jobs; known keys are left alone. Returns new."""
-        from grainheat.services.rve.protocol import CODE_VERSION
+        from grainheat.services.rve.protocol import CODE_VERSION  # noqa: PLC0415 (start-up of db export and serve: numba, scipy, ~0.5 s)
 
         added = 0
         now = time.time()
@@ -406,9 +406,15 @@ def file_sha256(path: Path) -> str:
 
 
 def _code_version() -> str:
-    from grainheat.services.rve.protocol import CODE_VERSION
+    from grainheat.services.rve.protocol import CODE_VERSION  # noqa: PLC0415 (start-up of db export and serve: numba, scipy, ~0.5 s)
 
     return CODE_VERSION
+
+
+def default_packing_path() -> Path:
+    """The shipped reference packing of the validation scene, ``db/data/validation_packing.h5``
+    (its format: ``services.rve.packing``)."""
+    return Path(__file__).resolve().parent / "data" / "validation_packing.h5"
 
 
 def default_db_path() -> Path:

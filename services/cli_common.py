@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import TypeVar
 
 from pydantic import BaseModel, ValidationError
@@ -35,16 +37,12 @@ class Report(dict):
 
 def check_out_folder(path, flag: str = "--out") -> None:
     """A folder to write into must be a folder or not exist yet: refused before any work."""
-    from pathlib import Path
-
     if path is not None and Path(path).exists() and not Path(path).is_dir():
         raise ValueError(f"{flag}: {path} is a file, not a folder")
 
 
 def check_out_file(path, flag: str = "--out") -> None:
     """A file to write must not be a folder, and its folder must not be a file."""
-    from pathlib import Path
-
     if path is None:
         return
     path = Path(path)
@@ -92,10 +90,8 @@ class _NoBar:
 def progress_bar(**options):
     """A tqdm bar on stderr when it is a terminal; otherwise nothing is drawn and tqdm is
     not even imported (its import costs ~0.1-0.3 s of a short command's run)."""
-    import sys
-
     if not sys.stderr.isatty():
         return _NoBar()
-    from tqdm import tqdm
+    from tqdm import tqdm  # noqa: PLC0415 (start-up: ~0.05-0.3 s, only for a terminal)
 
     return tqdm(**options)

@@ -30,7 +30,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None):
                                  initializer=single_thread) as pool:
             yield pool, f"{workers} local processes"
         return
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # noqa: PLC0415 (the cluster extra)
 
     if scheduler == "local":
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,

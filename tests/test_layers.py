@@ -14,6 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 TOPS = ("services", "clients", "db")
+SPANNING = ("services", "clients")  # namespace tops over several layers (db is one layer)
 # rank of each layer (a dotted prefix of module names, without ``grainheat.``), lowest first;
 # a module may import its own layer, a strictly lower rank, or a leaf; layers of equal rank
 # (services.worker and services.training) are siblings and may not import each other
@@ -191,7 +192,7 @@ def test_no_module_imports_a_higher_or_sibling_layer():
     """A module imports its own layer, a strictly lower rank or a leaf; a leaf only leaves."""
     wrong = []
     for path, mod, imp, target in _internal():
-        if _is_leaf(target) or target in TOPS:
+        if _is_leaf(target) or target in SPANNING:
             continue
         if _is_leaf(mod):
             wrong.append(f"{_where(path, imp.line)}: the leaf {mod} imports {imp.name}, "

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from grainheat.services.stepping import integrate_adaptive
+from grainheat.services import stepping
 
 from .cholesky import bandwidth_order, cholesky_band, strictly_diagonally_dominant
 from .cholesky import march as cholesky_march
@@ -275,11 +275,11 @@ class TransientSolver:
             mean.append(float(self.grid.volumes @ state / self.grid.volumes.sum()))
 
         t0, factoring = time.perf_counter(), stats.time_factorization
-        result = integrate_adaptive(factor, self.capacity,
-                                    self.operator.source + self.volume_source,
-                                    self.temperature, duration, tolerance, output_times,
-                                    first_step=first_step, steady_stop=steady_stop,
-                                    observe=observe)
+        result = stepping.integrate_adaptive(factor, self.capacity,
+                                             self.operator.source + self.volume_source,
+                                             self.temperature, duration, tolerance,
+                                             output_times, first_step=first_step,
+                                             steady_stop=steady_stop, observe=observe)
         self.temperature = result.states[-1].copy()
         self._previous = None
         self.time += duration

@@ -37,6 +37,39 @@ from typing import Any
 
 import numpy as np
 
+from grainheat.clients.fvm.scene import ConductivitySpec, load_scene
+from grainheat.clients.fvm.simulation import run_scene
+from grainheat.clients.scenes.validation.scene import (
+    BASE_SCENE,
+    TEMPERATURE_SCALE,
+    ValidationSettings,
+    compare,
+    dem_reference,
+    direct_conductivity,
+    probe_layout,
+    run_fvm,
+)
+from grainheat.db.export import dataset
+from grainheat.db.store import Store, default_db_path, default_packing_path
+from grainheat.services.contracts.card import load_card
+from grainheat.services.executor import make_executor
+from grainheat.services.inference.launch import start_service, stop_service
+from grainheat.services.inference.registry import choose_model
+from grainheat.services.rve.heating import (
+    DEFAULT_STEPS,
+    _averages,
+    explicit_series,
+    heated_graph,
+    solve_heat,
+    solve_heat_adaptive,
+)
+from grainheat.services.rve.packing import load_packing
+from grainheat.services.rve.protocol import ProtocolSettings
+from grainheat.services.training.baselines import DelaunayLinear, Quadratic
+from grainheat.services.training.job import run_training
+from grainheat.services.worker.campaign import Campaign, Count
+from grainheat.services.worker.coordinator import run_campaign
+
 Setting = tuple[str, dict[str, Any]]
 FVM_QUICK: list[Setting] = [("40 × 8, Euler dt = 1 s", {"nx": 40, "ny": 8}),
                             ("80 × 16, Euler dt = 1 s", {}),
@@ -89,8 +122,6 @@ def summarize(points: list[dict], cost: str) -> dict:
 
 def database_cost(db: Path) -> dict:
     """The RVE jobs of a database: count, particles and the sum of their wall times (s)."""
-    from grainheat.db.store import Store
-
     with Store(db, create=False) as store:
         return store.job_cost()
 
@@ -100,10 +131,6 @@ class Baselines:
     twins), fitted once; ``fit_s`` their fitting time."""
 
     def __init__(self, db: Path):
-        from grainheat.db.export import dataset
-        from grainheat.db.store import Store
-        from grainheat.services.training.baselines import DelaunayLinear, Quadratic
-
         with Store(db) as store:
             data = dataset(store, "rot90")
         x = np.column_stack([data["porosity"], data["f"]])
@@ -116,8 +143,6 @@ class Baselines:
 
     def conductivity(self, name: str, maps, k: float):
         """(a field ConductivitySpec of K = k K̃ at the sub-regions, evaluation time s)."""
-        from grainheat.clients.fvm.scene import ConductivitySpec
-
         t0 = time.perf_counter()
         x = np.column_stack([maps.porosity.ravel(), maps.scalar_fabric.ravel()])
         kt = self.models[name](x)
@@ -140,8 +165,6 @@ class Scorer:
         self.references: dict[tuple, Any] = {}
 
     def reference(self, settings):
-        from grainheat.clients.scenes.validation.scene import dem_reference
-
         key = (settings.nx, settings.ny)
         if key not in self.references:
             self.references[key] = dem_reference(self.packing, settings)
@@ -149,8 +172,6 @@ class Scorer:
 
     def score(self, settings, conductivity, extra_s: float = 0.0) -> dict:
         """Errors (%) and times (s) of one FVM run; ``extra_s`` is added to its online cost."""
-        from grainheat.clients.scenes.validation.scene import compare, run_fvm
-
         reference = self.reference(settings)
         walls: list[float] = []
         while len(walls) < self.repeats and (not walls or sum(walls) < 5.0):
@@ -167,17 +188,11 @@ class Scorer:
 
 
 def _service_conductivity(url: str):
-    from grainheat.clients.fvm.scene import ConductivitySpec
-
     return ConductivitySpec(provider="http", url=url, outside="clamp")
 
 
 def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool,
                               progress) -> tuple[list[dict], list[dict], list[dict]]:
-    from grainheat.clients.scenes.validation.scene import ValidationSettings, direct_conductivity
-    from grainheat.services.contracts.card import load_card
-    from grainheat.services.inference.launch import start_service, stop_service
-
     packing = scorer.packing
     k = packing.spec.material.conductivity
     shipped = database_cost(db)
@@ -228,15 +243,6 @@ def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool
 def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], list[dict]]:
     """A small campaign per RVE size and protocol, its ANN and quadratic, on 80 × 16 cells
     with implicit Euler at dt = 1 s (the method's FVM)."""
-    from grainheat.clients.scenes.validation.scene import ValidationSettings
-    from grainheat.db.store import Store
-    from grainheat.services.executor import make_executor
-    from grainheat.services.inference.launch import start_service, stop_service
-    from grainheat.services.rve.protocol import ProtocolSettings
-    from grainheat.services.training.job import run_training
-    from grainheat.services.worker.campaign import Campaign, Count
-    from grainheat.services.worker.coordinator import run_campaign
-
     settings = ValidationSettings(checks=False)
     packing = scorer.packing
     k = packing.spec.material.conductivity
@@ -298,20 +304,6 @@ def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], 
 def _dem_stage(packing, quick: bool, progress) -> dict:
     """The frozen network's steps and tolerances against the explicit pipe model of the
     coupled DEM, at the probe windows and for the mean of the 80 × 16 scene."""
-    from grainheat.clients.scenes.validation.scene import (
-        TEMPERATURE_SCALE,
-        ValidationSettings,
-        probe_layout,
-    )
-    from grainheat.services.rve.heating import (
-        DEFAULT_STEPS,
-        _averages,
-        explicit_series,
-        heated_graph,
-        solve_heat,
-        solve_heat_adaptive,
-    )
-
     horizon = DEM_HORIZON[quick]
     _, _, windows, cell_of_disk = probe_layout(packing, ValidationSettings(nx=80, ny=16))
     graph = heated_graph(packing, packing.spec.material, TEMPERATURE_SCALE)
@@ -368,13 +360,6 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
 
 def run_pareto(quick: bool = False, progress=None, rve: bool | None = None) -> dict:
     """Every stage (module docstring); ``rve`` defaults to ``not quick``."""
-    from grainheat.clients.fvm.scene import load_scene
-    from grainheat.clients.fvm.simulation import run_scene
-    from grainheat.clients.scenes.validation.scene import BASE_SCENE
-    from grainheat.db.store import default_db_path
-    from grainheat.services.inference.registry import choose_model
-    from grainheat.services.rve.packing import default_packing_path, load_packing
-
     packing = load_packing(default_packing_path())
     db = default_db_path()
     model = choose_model(None, db)

@@ -44,7 +44,7 @@ class ValidityRegion:
 
     @classmethod
     def from_points(cls, points: np.ndarray) -> ValidityRegion:
-        from scipy.spatial import ConvexHull
+        from scipy.spatial import ConvexHull  # noqa: PLC0415 (start-up of serve: ~0.2 s; only training builds a hull)
 
         points = np.asarray(points, dtype=float)
         hull = points[ConvexHull(points).vertices]
@@ -111,7 +111,7 @@ class ValidityRegion:
         return p
 
 
-def probe_points(region: ValidityRegion, interior: int = 12) -> np.ndarray:
+def probe_inputs(region: ValidityRegion, interior: int = 12) -> np.ndarray:
     """(η, f) points a loader evaluates [m, 2]: the hull's vertices and ``interior`` points
     on the segments from the centroid to them (deterministic)."""
     hull = region.hull

@@ -19,7 +19,7 @@ from .forces import STATUS_LIST_OVERFLOW, STATUS_NAMES, STATUS_NOT_FINITE, STATU
 from .neighbors import build_verlet_list, transfer_history
 from .params import Material, ParameterError, RunSettings
 from .state import Contacts, Particles, Walls
-from .thermal import conductance_sums, explicit_stable_step
+from .thermal import conductance_sums, contact_graph, explicit_stable_step
 from .walls import WALL_NAMES, wall_distances
 
 log = logging.getLogger(__name__)
@@ -233,8 +233,6 @@ class DemSimulation:
     def conductance_graph(self):
         """The frozen conductance graph of the current state (Eq. 11), for
         :class:`.thermal.FrozenNetwork`; rebuilds the Verlet list first."""
-        from .thermal import contact_graph
-
         q, w, m = self.particles, self.walls, self.material
         self.rebuild_list()
         return contact_graph(q.position, q.radius, q.mass, w.position, w.temperature,

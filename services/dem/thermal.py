@@ -24,6 +24,7 @@ import scipy.sparse.linalg as spla
 from numba import njit
 from scipy.sparse import csgraph
 
+from .. import stepping
 from .contact_laws import overlap_chord, pipe_conductance, wall_chord
 from .walls import centre_to_wall, wall_distances
 
@@ -263,14 +264,13 @@ class FrozenNetwork:
         (K) per step (:func:`grainheat.services.stepping.integrate_adaptive`: extrapolated
         implicit Euler, one factorization per step-size rung). Returns its
         :class:`AdaptiveResult` (output times, states, step times, counts)."""
-        from ..stepping import integrate_adaptive
-
         def factor(h: float):
             return self._factor(1.0, h).solve
 
-        return integrate_adaptive(factor, self.capacity, self.source, temperature, t_end,
-                                  tolerance, output_times, first_step=first_step,
-                                  steady_stop=steady_stop, observe=observe)
+        return stepping.integrate_adaptive(factor, self.capacity, self.source, temperature,
+                                           t_end, tolerance, output_times,
+                                           first_step=first_step, steady_stop=steady_stop,
+                                           observe=observe)
 
 
 @njit(cache=True)

@@ -16,9 +16,17 @@ import time
 import numpy as np
 from numba import njit
 
+from ..dem.driver import DemSimulation
 from ..dem.forces import accumulate_pair_forces
 from ..dem.neighbors import build_verlet_list
-from ..dem.params import RunSettings
+from ..dem.params import Material, RunSettings
+from ..dem.state import Particles, Walls
+from ..dem.thermal import (
+    FrozenNetwork,
+    conductance_sums,
+    explicit_stable_step,
+    integrate_explicit_heat,
+)
 from .compression import compression_scene, steps_to_box_porosity
 
 ANCHOR_DT = 2e-5
@@ -127,10 +135,6 @@ def heated_lattice(n: int = 13500):
     """:func:`lattice_packing` in the docs/method.md §6 box (2.5384 × 0.5077 m), bottom wall at
     100 K, the others insulated, docs/method.md §1 material: a static DEM state for heat
     benchmarks."""
-    from ..dem.driver import DemSimulation
-    from ..dem.params import Material
-    from ..dem.state import Particles, Walls
-
     width, height = 2.5384, 0.5077
     packing = lattice_packing(n, width, height)
     material = Material()
@@ -149,13 +153,6 @@ def run_heat_benchmark(n: int = 13500, t_end: float = 5000.0, dt: float = 1.0,
     model (forward Euler at half its stable step) runs ``explicit_window`` s, and both
     are compared at the window's end.
     """
-    from ..dem.thermal import (
-        FrozenNetwork,
-        conductance_sums,
-        explicit_stable_step,
-        integrate_explicit_heat,
-    )
-
     sim = heated_lattice(n)
     particles, walls, material = sim.particles, sim.walls, sim.material
     t0 = time.perf_counter()

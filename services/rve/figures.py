@@ -19,18 +19,18 @@ def rose_histogram(normals: np.ndarray, bins: int = 18) -> tuple[np.ndarray, np.
 
 
 def _pyplot():
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 (the plots extra)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     return plt
 
 
 def plot_rve(result, path: Path) -> Path:
     """Internal and peripheral disks, considered and discarded contacts, the hull."""
-    from matplotlib.collections import LineCollection, PatchCollection
-    from matplotlib.patches import Circle
+    from matplotlib.collections import LineCollection, PatchCollection  # noqa: PLC0415 (the plots extra)
+    from matplotlib.patches import Circle  # noqa: PLC0415 (the plots extra)
 
     plt = _pyplot()
     h = result.homogenized
@@ -112,7 +112,7 @@ def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     plt.close(fig)
     return path

@@ -25,7 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grainheat.services.dem.params import Material
+from grainheat.services.dem.driver import DemSimulation
+from grainheat.services.dem.params import Material, RunSettings
+from grainheat.services.dem.state import Particles, Walls
 from grainheat.services.dem.thermal import (
     ConductanceGraph,
     FrozenNetwork,
@@ -285,10 +287,6 @@ def coupled_step_time(packing: Packing, material: Material, steps: int = 400) ->
     at its own stable step, as the source ran it) over a window of ``steps`` mechanical steps
     on this packing, and its extrapolation to the 5000 s of heating at our mechanical step
     (0.1 × critical)."""
-    from grainheat.services.dem.driver import DemSimulation
-    from grainheat.services.dem.params import RunSettings
-    from grainheat.services.dem.state import Particles, Walls
-
     w = packing.walls
     walls = Walls.box(w[0], w[1], w[2], w[3], temperature=(0.0, 0.0, 100.0, 0.0),
                       fixed_temperature=(False, False, True, False))

@@ -41,6 +41,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import h5py
 import numpy as np
 from pydantic import Field
 
@@ -217,8 +218,6 @@ def save_packing(packing: Packing, path: Path) -> Path:
         position [n, 2] m   radius [n] m   walls [4] m (x_lo, x_hi, y_lo, y_hi)
         contacts/pairs [m, 2]
     """
-    import h5py
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
@@ -239,8 +238,6 @@ def save_packing(packing: Packing, path: Path) -> Path:
 def load_packing(path: Path) -> Packing:
     """Read a packing written by :func:`save_packing`; a missing, foreign or damaged file is
     a :class:`ValueError` that names it. The contacts are checked against the positions."""
-    import h5py
-
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no packing file at {path} (remake it with 'grainheat validate "
@@ -267,13 +264,6 @@ def load_packing(path: Path) -> Packing:
         raise ValueError(f"{path}: some stored contacts do not overlap: the file is damaged")
     return Packing(position=position, radius=radius, walls=walls, pairs=pairs, spec=spec,
                    provenance=provenance)
-
-
-def default_packing_path() -> Path:
-    """The shipped reference packing, ``db/data/validation_packing.h5``."""
-    import grainheat.db
-
-    return Path(grainheat.db.__file__).parent / "data" / "validation_packing.h5"
 
 
 def command_line() -> str:

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pydantic import ValidationError
+
+from ..contracts.errors import ParameterError, describe_validation_error
+
+# rve/cli.py imports this module at `grainheat --help`: the RVE protocol (numba, scipy), tqdm,
+# numpy and h5py are imported in the functions that use them
+
 
 def make_spec(**values):
     """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError`."""
-    from pydantic import ValidationError
-
-    from ..contracts.errors import ParameterError, describe_validation_error
-    from .protocol import RveSpec
+    from .protocol import RveSpec  # noqa: PLC0415 (start-up of --help: numba, scipy)
 
     try:
         return RveSpec(**values)
@@ -22,7 +26,7 @@ class PhaseBar:
     """tqdm bar of steps with the phase and the porosity now / target."""
 
     def __init__(self, target: float, desc: str = "rve"):
-        from tqdm import tqdm
+        from tqdm import tqdm  # noqa: PLC0415 (start-up of --help)
 
         self.target = target
         self.bar = tqdm(desc=desc, unit="step", unit_scale=True, leave=False)
@@ -38,7 +42,7 @@ class PhaseBar:
 
 def run_with_bar(args):
     """The RVE of ``args.particles, .porosity, .ratio, .seed``, with the phase progress bar."""
-    from .protocol import run_rve
+    from .protocol import run_rve  # noqa: PLC0415 (start-up of --help: numba, scipy)
 
     spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
                      seed=args.seed)
@@ -51,8 +55,8 @@ def run_with_bar(args):
 
 def write_files(result, out: Path) -> dict:
     """``out/rve.h5`` (final packing, contacts) and ``out/rve.png`` (Fig. 4)."""
-    from .figures import plot_rve
-    from .h5 import save_rve
+    from .figures import plot_rve  # noqa: PLC0415 (start-up of --help: numpy)
+    from .h5 import save_rve  # noqa: PLC0415 (start-up of --help: h5py)
 
     return {"packing": str(save_rve(out / "rve.h5", result)),
             "figure": str(plot_rve(result, out / "rve.png"))}

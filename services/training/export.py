@@ -44,7 +44,7 @@ def export_onnx(model: SurrogateNet, path: Path) -> Path:
 def parity_check(model: SurrogateNet, path: Path, box_min, box_max, seed: int = 0,
                  samples: int = 2000) -> dict:
     """Compare onnxruntime and torch on random (η, f) inside the box and far outside it."""
-    import onnxruntime as ort
+    import onnxruntime as ort  # noqa: PLC0415 (the serve extra)
 
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(box_min, float), np.asarray(box_max, float)

@@ -8,10 +8,10 @@ import numpy as np
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # noqa: PLC0415 (the plots extra)
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     return plt
 
@@ -90,7 +90,7 @@ def plot_all(out: Path, history: dict, split, predict, region, metrics: dict) ->
 
 
 def _save(fig, path: Path) -> str:
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # noqa: PLC0415 (the plots extra)
 
     fig.tight_layout()
     fig.savefig(path, dpi=130)

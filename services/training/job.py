@@ -10,18 +10,20 @@ import numpy as np
 
 from grainheat.db.export import dataset, dataset_hash
 from grainheat.db.store import Store
+from grainheat.services.rve.protocol import CODE_VERSION
 
-from ..contracts.card import ValidityRegion, probe_inputs, write_card
+from ..contracts.card import ValidityRegion, load_card, probe_inputs, write_card
 from .dataset import split_by_rve
+from .figures import plot_all
+from .onnx_predictor import onnx_predictor
 
 MODEL_NAME = "surrogate.onnx"
 
 
 def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
                  figures: Path | None = None, validation: float = 0.2) -> dict:
-    from .export import PARITY_ATOL, PARITY_RTOL, export_onnx, parity_check
-    from .onnx_predictor import onnx_predictor
-    from .train import train
+    from .export import PARITY_ATOL, PARITY_RTOL, export_onnx, parity_check  # noqa: PLC0415 (the train extra: torch)
+    from .train import train  # noqa: PLC0415 (the train extra: torch)
 
     t0 = time.perf_counter()
     data = dataset(store, "rot90")
@@ -34,8 +36,6 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     out = Path(out)
     model_path = export_onnx(result.model, out / MODEL_NAME)
     parity = parity_check(result.model, model_path, region.box_min, region.box_max, seed)
-    from grainheat.services.rve.protocol import CODE_VERSION
-
     predict = onnx_predictor(model_path)  # one session for the probes and the figures
     probes = probe_inputs(region)
     answers = predict(probes)
@@ -63,8 +63,6 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
         "code_version": {"rve": CODE_VERSION, "training": "train-1"},
     }
     path = write_card(model_path, card)
-    from ..contracts.card import load_card
-
     card = load_card(model_path)
     # the file is recorded relative to the database's folder, so the record travels with it
     relative = os.path.relpath(model_path.resolve(), store.path.parent.resolve())
@@ -72,8 +70,6 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
                     card["dataset_sha256"], card)
     files: dict[str, Any] = {"model": str(model_path), "card": str(path)}
     if figures is not None:
-        from .figures import plot_all
-
         files["figures"] = plot_all(figures, result.history, split, predict,
                                     region, result.metrics)
     return {"metrics": result.metrics, "parity": parity, "files": files,

@@ -7,7 +7,7 @@ import numpy as np
 
 
 def onnx_predictor(path: Path):
-    import onnxruntime as ort
+    import onnxruntime as ort  # noqa: PLC0415 (the serve extra)
 
     options = ort.SessionOptions()
     options.intra_op_num_threads = 1

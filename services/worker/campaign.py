@@ -26,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ..contracts.limits import MAX_PARTICLES, MAX_SPECS
 from ..dem.params import Material, SizeDistribution
 from ..rve.protocol import ProtocolSettings, RveSpec
+from ..toml_config import load_toml_model, validation_lines
 
 
 class CampaignError(ValueError):
@@ -123,8 +124,6 @@ def load_campaign(path: Path, max_specs: int = MAX_SPECS,
                   max_particles: int = MAX_PARTICLES) -> Campaign:
     """Read a campaign TOML; any bad field, or a size above the caps, raises
     :class:`CampaignError` naming it."""
-    from ..toml_config import load_toml_model, validation_lines
-
     campaign = load_toml_model(path, Campaign, CampaignError)
     try:
         campaign.check_limits(max_specs, max_particles)

@@ -79,7 +79,7 @@ def test_network_learns_a_known_smooth_function_and_exports_with_parity(tmp_path
     torch = pytest.importorskip("torch")
     pytest.importorskip("onnxscript")
     from grainheat.services.training.export import ParityError, export_onnx, parity_check
-    from grainheat.services.training.inference_free import onnx_predictor
+    from grainheat.services.training.onnx_predictor import onnx_predictor
     from grainheat.services.training.train import train
 
     split = split_by_rve(_synthetic(), 0.2, seed=1)
@@ -103,7 +103,7 @@ def test_network_learns_a_known_smooth_function_and_exports_with_parity(tmp_path
 
 def test_inference_side_imports_no_torch():
     code = ("import sys, grainheat.services.contracts.card, "
-            "grainheat.services.training.inference_free, grainheat.db.store; "
+            "grainheat.services.training.onnx_predictor, grainheat.db.store; "
             "print(json.dumps('torch' in sys.modules))")
     out = subprocess.run([sys.executable, "-c", "import json; " + code], capture_output=True,
                          text=True, check=True)

@@ -98,11 +98,10 @@ class StepBar:
 
 def cmd_validate(args: argparse.Namespace) -> dict:
     # the DEM, the database and the service: imported when the command runs, not at --help
-    from grainheat.db.store import default_db_path
+    from grainheat.db.store import default_db_path, default_packing_path
     from grainheat.services.inference.registry import choose_model
     from grainheat.services.rve.packing import (
         command_line,
-        default_packing_path,
         load_packing,
         make_packing,
         save_packing,
