@@ -187,6 +187,34 @@ class DemSimulation:
         c.nbr[:needed], c.ft[:needed] = c.nbr_new[:needed], c.ft_new[:needed]
         c.x_build[:] = self.particles.position
 
+    def restore_contact_history(self, pairs: np.ndarray, tangential: np.ndarray,
+                                wall_tangential: np.ndarray) -> int:
+        """Set the tangential springs of a saved state (:meth:`contacts` and
+        ``lists.wall_ft`` of the run that saved it), so a restart continues that run instead
+        of starting every spring at zero (Eq. 6). pairs: int64 [m, 2] (i < j); tangential: N,
+        [m]; wall_tangential: N, [n, 4]. Rebuilds the Verlet list first; returns how many
+        saved pairs are in it (a saved contact missing from the list is a damaged state)."""
+        n = self.particles.n
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+        tangential = np.asarray(tangential, dtype=float)
+        if tangential.shape != (len(pairs),) or np.shape(wall_tangential) != (n, 4):
+            raise ValueError(f"a saved contact history needs one spring per pair "
+                             f"({len(pairs)}) and [n, 4] wall springs, got {tangential.shape} "
+                             f"and {np.shape(wall_tangential)}")
+        self.rebuild_list()
+        listed = self.list_pairs()
+        listed_keys = listed[:, 0] * n + listed[:, 1]
+        saved_keys = pairs[:, 0] * n + pairs[:, 1]
+        order = np.argsort(listed_keys)
+        at = np.searchsorted(listed_keys[order], saved_keys)
+        found = (at < len(order)) & (listed_keys[order][np.minimum(at, len(order) - 1)]
+                                     == saved_keys)
+        ft = self.lists.ft[: self.lists.start[-1]]
+        ft[:] = 0.0
+        ft[order[at[found]]] = tangential[found]
+        self.lists.wall_ft[:] = wall_tangential
+        return int(found.sum())
+
     # ------------------------------------------------------------------ guards
     def _describe_failure(self, status: int) -> str:
         step = self.steps  # the failing step: run() has counted the ones done before it

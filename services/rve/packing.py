@@ -18,8 +18,11 @@ Protocol (every number a field of :class:`PackingSpec`):
    stretch's speed is adjusted to land there in a whole number of steps.
 3. **Relax** with the walls fixed until mechanical equilibrium: kinetic/elastic energy below
    ``kinetic_ratio`` and mean |Σf| / mean normal contact force below ``unbalanced_ratio``
-   (:func:`grainheat.services.rve.protocol.relax`), checked every ``relax_check_steps``, for
-   at most ``max_relax_steps``; whether it converged is recorded.
+   (:func:`grainheat.services.rve.protocol.relax`), and (``stable_contacts``) the set of
+   touching pairs unchanged over the last interval — the mean ratios hold while a few disks
+   still fall off their last contact, and each such change moves the heat reference (0.5 K
+   in the mean of a 300-disk box) — checked every ``relax_check_steps``, for at most
+   ``max_relax_steps``; whether it converged is recorded.
 
 The porosity reported is the nominal one of docs/method.md §3 (disk areas clipped to the measured
 region, overlaps not subtracted), as everywhere else in grainheat. Coordinates: the final box
@@ -27,7 +30,11 @@ is [0, W] × [0, H] (m), the frame of the FVM grid.
 
 The packing is stored as one HDF5 file (:func:`save_packing`, atomic) with the positions,
 radii, walls, contacts, the spec, the provenance (steps, equilibrium, time step, command, wall
-times) and the code version.
+times) and the code version, and the mechanical state the equilibrium rests on (velocities,
+spins, every contact's tangential spring, the wall springs and loads): :func:`restart` resumes
+the DEM from it, so the equilibrium can be re-checked or continued instead of being rebuilt
+with every spring at zero, which moves the disks (:func:`mechanical_summary` reports the wall
+stresses, the coordination, the rattlers and the disks held by one contact).
 """
 from __future__ import annotations
 
@@ -52,7 +59,7 @@ from .homogenize import contact_pairs
 from .placement import random_placement
 from .protocol import RelaxationSettings, relax, spec_key
 
-CODE_VERSION = "validation-packing-1"
+CODE_VERSION = "validation-packing-2"  # 2: the mechanical state kept, stable contacts
 FORMAT = "grainheat-validation-packing-1"
 
 
@@ -75,6 +82,8 @@ class PackingSpec(RelaxationSettings):
                               description="wall speed from approach_porosity to the final "
                                           "box, m/s (docs/method.md §3: the mean radius per "
                                           "second, 0.005)")
+    stable_contacts: bool = Field(True, description="equilibrium also needs the touching "
+                                                    "pairs unchanged over a check interval")
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     run: RunSettings = RunSettings()
@@ -89,6 +98,24 @@ class PackingSpec(RelaxationSettings):
         return (0.0, self.width, 0.0, self.height)
 
 
+@dataclass(frozen=True)
+class MechanicalState:
+    """What a DEM restart needs beyond the positions and radii (the leapfrog's state).
+
+    Attributes:
+        velocity: m/s, [n, 2] (at the half step). spin: rad/s, [n].
+        tangential: the tangential spring of each contact of ``Packing.pairs``, N per metre of
+        rod, [m] (Eq. 6). wall_tangential: N, [n, 4]. wall_load: the normal force on each
+        wall (x_lo, x_hi, y_lo, y_hi), N per metre of rod, [4].
+    """
+
+    velocity: np.ndarray
+    spin: np.ndarray
+    tangential: np.ndarray
+    wall_tangential: np.ndarray
+    wall_load: np.ndarray
+
+
 @dataclass
 class Packing:
     """A relaxed packing in the box [0, W] × [0, H].
@@ -98,6 +125,7 @@ class Packing:
         pairs: disk–disk contacts (overlapping pairs), int64 [m, 2].
         spec: the spec it was made from. provenance: steps, equilibrium, time step, wall
         times, command, code version (JSON-able).
+        state: the mechanical state (None for a file written before it was kept).
     """
 
     position: np.ndarray
@@ -106,6 +134,7 @@ class Packing:
     pairs: np.ndarray
     spec: PackingSpec
     provenance: dict = field(default_factory=dict)
+    state: MechanicalState | None = None
 
     @property
     def n(self) -> int:
@@ -174,7 +203,7 @@ def make_packing(spec: PackingSpec, progress: Progress | None = None,
     compression_steps = _move_walls(sim, final, spec.wall_speed, progress, "compress")
     t2 = time.perf_counter()
     relax_steps, converged, kinetic, unbalanced = relax(
-        sim, spec, None if progress is None else
+        sim, spec, stable_contacts=spec.stable_contacts, progress=None if progress is None else
         (lambda phase, k, _eta: progress("relax", k)))
     t3 = time.perf_counter()
     pairs, _ = sim.contacts()
@@ -187,7 +216,10 @@ def make_packing(spec: PackingSpec, progress: Progress | None = None,
         "equilibrium": {"converged": bool(converged), "kinetic_ratio": kinetic,
                         "unbalanced_ratio": unbalanced,
                         "criterion": f"kinetic/elastic < {spec.kinetic_ratio} and mean |Σf| / "
-                                     f"mean normal force < {spec.unbalanced_ratio}"},
+                                     f"mean normal force < {spec.unbalanced_ratio}"
+                                     + (f" and the touching pairs unchanged over "
+                                        f"{spec.relax_check_steps} steps"
+                                        if spec.stable_contacts else "")},
         "max_overlap_fraction": _max_overlap_fraction(sim.particles.position, radius, pairs),
         "wall_time_s": {"approach": t1 - t0, "compression": t2 - t1, "relaxation": t3 - t2,
                         "total": t3 - t0},
@@ -195,9 +227,74 @@ def make_packing(spec: PackingSpec, progress: Progress | None = None,
         "machine": platform.machine(), "created": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                 time.gmtime()),
     }
-    return Packing(position=sim.particles.position.copy(), radius=radius.copy(),
+    packing = packing_of(sim, spec, provenance)
+    provenance["mechanics"] = mechanical_summary(packing)
+    return packing
+
+
+def packing_of(sim: DemSimulation, spec: PackingSpec, provenance: dict | None = None) -> Packing:
+    """The packing of a run's current state, with the mechanical state a restart needs."""
+    pairs, tangential = sim.contacts()
+    q = sim.particles
+    state = MechanicalState(velocity=q.velocity.copy(), spin=q.spin.copy(),
+                            tangential=tangential.copy(),
+                            wall_tangential=sim.lists.wall_ft.copy(),
+                            wall_load=sim.wall_load.copy())
+    return Packing(position=q.position.copy(), radius=q.radius.copy(),
                    walls=sim.walls.position.copy(), pairs=pairs, spec=spec,
-                   provenance=provenance)
+                   provenance=provenance if provenance is not None else {}, state=state)
+
+
+def restart(packing: Packing) -> DemSimulation:
+    """The DEM run of ``packing`` resumed from its saved state (walls fixed): positions,
+    half-step velocities, spins and every tangential spring as they were, so stepping it
+    continues the run that made the packing. A packing without a state is refused."""
+    if packing.state is None:
+        raise ValueError("this packing file keeps no mechanical state (it was written before "
+                         "grainheat kept one): remake it with 'grainheat validate "
+                         "--regenerate' to restart it")
+    spec, state = packing.spec, packing.state
+    particles = Particles.at_rest(packing.position, packing.radius, spec.material.density)
+    particles.velocity[:] = state.velocity
+    particles.spin[:] = state.spin
+    sim = DemSimulation(particles, Walls.box(*packing.walls), spec.material,
+                        spec.run.model_copy(update={"thermal": False}))
+    found = sim.restore_contact_history(packing.pairs, state.tangential,
+                                        state.wall_tangential)
+    if found != len(packing.pairs):
+        raise ValueError(f"{len(packing.pairs) - found} saved contacts are not neighbours of "
+                         "the saved positions: the state is damaged")
+    return sim
+
+
+def mechanical_summary(packing: Packing) -> dict:
+    """The state the equilibrium rests on: wall stresses σ = load / wall length (Pa, per
+    metre of rod) and their ratio σyy/σxx, the mean coordination (contacts per disk, disk
+    and wall contacts, over all disks and over the disks that touch anything), the rattlers
+    (no contact) and the disks held by a single contact (which cannot carry load in
+    equilibrium)."""
+    n = packing.n
+    w = packing.walls
+    x, r = packing.position, packing.radius
+    gaps = np.column_stack([x[:, 0] - w[0], w[1] - x[:, 0], x[:, 1] - w[2], w[3] - x[:, 1]])
+    wall_contacts = np.sum(gaps < r[:, None], axis=1)
+    per_disk = np.bincount(packing.pairs.ravel(), minlength=n) + wall_contacts
+    touching = per_disk > 0
+    out: dict = {
+        "coordination": float(per_disk.mean()),
+        "coordination_of_touching_disks": float(per_disk[touching].mean()) if touching.any()
+        else 0.0,
+        "rattlers": int(np.count_nonzero(~touching)),
+        "single_contact_disks": int(np.count_nonzero(per_disk == 1)),
+    }
+    if packing.state is not None:
+        load = packing.state.wall_load
+        sigma_xx = 0.5 * (load[0] + load[1]) / (w[3] - w[2])
+        sigma_yy = 0.5 * (load[2] + load[3]) / (w[1] - w[0])
+        out.update(wall_stress_xx_pa=float(sigma_xx), wall_stress_yy_pa=float(sigma_yy),
+                   wall_stress_ratio_yy_xx=float(sigma_yy / sigma_xx) if sigma_xx > 0
+                   else None)
+    return out
 
 
 def _max_overlap_fraction(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray) -> float:
@@ -216,7 +313,9 @@ def save_packing(packing: Packing, path: Path) -> Path:
 
         /  attrs: format, key, spec (JSON), provenance (JSON)
         position [n, 2] m   radius [n] m   walls [4] m (x_lo, x_hi, y_lo, y_hi)
-        contacts/pairs [m, 2]
+        contacts/pairs [m, 2]   contacts/tangential [m] N
+        state/velocity [n, 2] m/s   state/spin [n] rad/s   state/wall_tangential [n, 4] N
+        state/wall_load [4] N  (forces per metre of rod; every dataset has a ``units`` attr)
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -227,10 +326,18 @@ def save_packing(packing: Packing, path: Path) -> Path:
         f.attrs["key"] = packing.spec.key()
         f.attrs["spec"] = packing.spec.model_dump_json()
         f.attrs["provenance"] = json.dumps(packing.provenance, default=float)
-        f.create_dataset("position", data=packing.position, **gz)
-        f.create_dataset("radius", data=packing.radius, **gz)
-        f.create_dataset("walls", data=packing.walls)
-        f.create_group("contacts").create_dataset("pairs", data=packing.pairs, **gz)
+        arrays = {"position": (packing.position, "m"), "radius": (packing.radius, "m"),
+                  "walls": (packing.walls, "m"), "contacts/pairs": (packing.pairs, "1")}
+        if packing.state is not None:
+            st = packing.state
+            arrays.update({"contacts/tangential": (st.tangential, "N/m"),
+                           "state/velocity": (st.velocity, "m/s"),
+                           "state/spin": (st.spin, "rad/s"),
+                           "state/wall_tangential": (st.wall_tangential, "N/m"),
+                           "state/wall_load": (st.wall_load, "N/m")})
+        for name, (data, units) in arrays.items():
+            dataset = f.create_dataset(name, data=data, **(gz if np.size(data) > 4 else {}))
+            dataset.attrs["units"] = units
     os.replace(partial, path)
     return path
 
@@ -251,6 +358,11 @@ def load_packing(path: Path) -> Packing:
             provenance = json.loads(f.attrs["provenance"])
             position, radius = f["position"][()], f["radius"][()]
             walls, pairs = f["walls"][()], f["contacts/pairs"][()]
+            state = MechanicalState(
+                velocity=f["state/velocity"][()], spin=f["state/spin"][()],
+                tangential=f["contacts/tangential"][()],
+                wall_tangential=f["state/wall_tangential"][()],
+                wall_load=f["state/wall_load"][()]) if "state" in f else None
     except (OSError, KeyError) as err:
         raise ValueError(f"cannot read the packing {path}: {err}") from None
     n = radius.shape[0]
@@ -262,8 +374,14 @@ def load_packing(path: Path) -> Packing:
         raise ValueError(f"{path}: positions must be finite and radii > 0")
     if len(contact_pairs(position, radius, pairs)) != len(pairs):
         raise ValueError(f"{path}: some stored contacts do not overlap: the file is damaged")
+    if state is not None and (state.velocity.shape != (n, 2) or state.spin.shape != (n,)
+                              or state.tangential.shape != (len(pairs),)
+                              or state.wall_tangential.shape != (n, 4)
+                              or state.wall_load.shape != (4,)):
+        raise ValueError(f"{path}: the mechanical state's shapes do not match the disks and "
+                         "contacts: the file is damaged")
     return Packing(position=position, radius=radius, walls=walls, pairs=pairs, spec=spec,
-                   provenance=provenance)
+                   provenance=provenance, state=state)
 
 
 def command_line() -> str:

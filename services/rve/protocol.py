@@ -284,20 +284,42 @@ def _check_cap(sim: DemSimulation, settings: ProtocolSettings) -> int:
 
 
 def relax(sim: DemSimulation, settings: RelaxationSettings,
-          progress: Progress | None = None) -> tuple[int, bool, float, float]:
-    """Run with the walls fixed to equilibrium; returns (steps, converged, ratios...)."""
+          progress: Progress | None = None,
+          stable_contacts: bool = False) -> tuple[int, bool, float, float]:
+    """Run with the walls fixed to equilibrium; returns (steps, converged, ratios...).
+
+    Equilibrium: kinetic/elastic energy below ``kinetic_ratio`` and mean |Σf| / mean normal
+    force below ``unbalanced_ratio``, checked every ``relax_check_steps``. With
+    ``stable_contacts`` also the set of touching pairs unchanged over the last check interval:
+    the two ratios are means and hold while a few disks are still falling off their last
+    contact or closing one, which changes the conductance network a heat run rests on."""
     steps = 0
     kinetic, unbalanced = equilibrium_ratios(sim)
+    contacts = _touching(sim) if stable_contacts else None
+    stable = not stable_contacts
+
+    def met() -> bool:
+        return kinetic < settings.kinetic_ratio and unbalanced < settings.unbalanced_ratio \
+            and stable
+
     while steps < settings.max_relax_steps:
-        if kinetic < settings.kinetic_ratio and unbalanced < settings.unbalanced_ratio:
+        if met():
             return steps, True, kinetic, unbalanced
         report = sim.run(min(settings.relax_check_steps, settings.max_relax_steps - steps))
         steps += report.steps
         kinetic, unbalanced = equilibrium_ratios(sim)
+        if contacts is not None:
+            now = _touching(sim)
+            stable, contacts = np.array_equal(now, contacts), now
         if progress is not None:
             progress("relax", report.steps, None)
-    converged = kinetic < settings.kinetic_ratio and unbalanced < settings.unbalanced_ratio
-    return steps, converged, kinetic, unbalanced
+    return steps, met(), kinetic, unbalanced
+
+
+def _touching(sim: DemSimulation) -> np.ndarray:
+    """The touching pairs as sorted keys i·n + j (i < j)."""
+    pairs, _ = sim.contacts()
+    return np.sort(pairs[:, 0] * sim.particles.n + pairs[:, 1])
 
 
 def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
