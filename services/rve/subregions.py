@@ -16,7 +16,10 @@ validation box). In each rectangle S, with the same Eq. 12 and Eq. 17 as an RVE
   the material's conductivity); unlike an RVE there is no internal/peripheral rule, since
   the rectangles' edges are not walls;
 - **fabric** F = (1/n_c) Σ n⊗n over the rectangle's contacts (Eq. 12), f = Fxx − Fyy;
-- **conductivity** K̃ = (1/|S|) Σ a_p l_p n⊗n over the rectangle's contacts (Eq. 17 over k).
+- **conductivity** K̃ = (1/|S|) Σ a_p l_p n⊗n over the rectangle's contacts (Eq. 17 over k);
+- **stress** (given the material's E, and the tangential springs where the packing kept
+  them): the Love–Weber σ = (1/|S|) Σ sym(F ⊗ l) over the rectangle's contacts
+  (:mod:`.stress`), the state that (η, f) cannot see.
 
 Row 0 is the bottom row, column 0 the left column.
 """
@@ -28,6 +31,7 @@ import numpy as np
 
 from ..dem.thermal import overlap_chords
 from .hull import clipped_disk_areas, lens_area
+from .stress import contact_forces, love_weber_stress
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,8 @@ class SubregionMaps:
         porosity: η, dimensionless. fabric: F as (Fxx, Fyy, Fxy), [rows, columns, 3].
         conductivity: K̃ = K/k as (K̃xx, K̃yy, K̃xy), [rows, columns, 3], dimensionless.
         contacts: contacts counted in each rectangle, int. x_edges, y_edges: m.
+        stress: Love–Weber σ as (σxx, σyy, σxy), Pa, [rows, columns, 3], compression
+        positive; None unless asked for.
     """
 
     porosity: np.ndarray
@@ -46,11 +52,21 @@ class SubregionMaps:
     contacts: np.ndarray
     x_edges: np.ndarray
     y_edges: np.ndarray
+    stress: np.ndarray | None = None
 
     @property
     def scalar_fabric(self) -> np.ndarray:
         """f = Fxx − Fyy, [rows, columns]."""
         return self.fabric[..., 0] - self.fabric[..., 1]
+
+    @property
+    def stress_anisotropy(self) -> np.ndarray | None:
+        """s = (σxx − σyy) / (σxx + σyy), [rows, columns] (None without the stress)."""
+        if self.stress is None:
+            return None
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (self.stress[..., 0] - self.stress[..., 1]) / (self.stress[..., 0]
+                                                                 + self.stress[..., 1])
 
 
 def contact_points(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -65,11 +81,14 @@ def contact_points(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray) -> np.n
 
 def homogenize_subregions(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray,
                           box: tuple[float, float, float, float], rows: int, columns: int,
-                          overlap_corrected: bool = False) -> SubregionMaps:
+                          overlap_corrected: bool = False, young_modulus: float | None = None,
+                          tangential: np.ndarray | None = None) -> SubregionMaps:
     """η, F and K̃ in each of ``rows × columns`` equal rectangles of ``box`` = (x0, x1, y0, y1).
 
     x: centres, m, [n, 2]; radius: m, [n]; pairs: disk–disk contacts (overlapping), [m, 2].
     A rectangle with no contact gets NaN fabric and zero conductivity; its η is still defined.
+    With ``young_modulus`` (E, Pa) also the Love–Weber stress, with the tangential springs of
+    ``pairs`` (N per metre of rod, [m]) where given.
     """
     if rows < 1 or columns < 1:
         raise ValueError(f"rows and columns must be >= 1, got {rows} × {columns}")
@@ -92,6 +111,7 @@ def homogenize_subregions(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray,
     point = contact_points(x, radius, pairs)
     inside = ((point[:, 0] >= x0) & (point[:, 0] < x1) & (point[:, 1] >= y0)
               & (point[:, 1] < y1))
+    tangential_in = None if tangential is None else np.asarray(tangential, float)[inside]
     pairs, lengths, normals, widths, point = (a[inside] for a in
                                               (pairs, lengths, normals, widths, point))
     i, j = pairs[:, 0], pairs[:, 1]
@@ -122,7 +142,18 @@ def homogenize_subregions(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray,
     if overlap_corrected and len(pairs):
         solid -= np.bincount(cell, lens_area(radius[i], radius[j], lengths), n_cells)
     shape = (rows, columns)
+    stress = None
+    if young_modulus is not None:
+        stress = np.zeros((n_cells, 3))
+        fn = contact_forces(x, radius, pairs, young_modulus)
+        for c in np.unique(cell):
+            here = cell == c
+            sigma = love_weber_stress(x, pairs[here], fn[here], None if tangential_in is None
+                                      else tangential_in[here], area)
+            stress[c] = sigma[0, 0], sigma[1, 1], sigma[0, 1]
+        stress = stress.reshape(*shape, 3)
     return SubregionMaps(porosity=(1.0 - solid / area).reshape(shape),
                          fabric=fabric.reshape(*shape, 3),
                          conductivity=(k_sum / area).reshape(*shape, 3),
-                         contacts=count.reshape(shape), x_edges=x_edges, y_edges=y_edges)
+                         contacts=count.reshape(shape), x_edges=x_edges, y_edges=y_edges,
+                         stress=stress)

@@ -97,6 +97,26 @@ def test_subregions_add_up_to_the_whole_box(rng):
     assert split.contacts.sum() == np.count_nonzero(np.all((point >= 0) & (point < 0.2), axis=1))
 
 
+def test_subregion_stresses_add_up_and_rotate(rng):
+    """Σ σ·|S| over a 3 × 4 split equals the whole box's σ × its area (each contact counts
+    once); a 90° rotation swaps σxx and σyy and turns σxy's sign; without E, no stress."""
+    x, r, pairs = _random_packing(rng)
+    box = (0.0, 0.2, 0.0, 0.2)
+    ft = rng.normal(0.0, 1.0, len(pairs))
+    whole = homogenize_subregions(x, r, pairs, box, 1, 1, young_modulus=600e6, tangential=ft)
+    split = homogenize_subregions(x, r, pairs, box, 3, 4, young_modulus=600e6, tangential=ft)
+    assert whole.stress is not None and split.stress is not None
+    assert (split.stress * (0.04 / 12)).sum(axis=(0, 1)) == pytest.approx(
+        whole.stress[0, 0] * 0.04, rel=1e-12)
+    assert np.all(whole.stress[0, 0, :2] > 0)  # overlapping disks push: compression
+    xr = np.column_stack([0.2 - x[:, 1], x[:, 0]])
+    turned = homogenize_subregions(xr, r, pairs, box, 1, 1, young_modulus=600e6, tangential=ft)
+    assert turned.stress is not None
+    assert turned.stress[0, 0] == pytest.approx(whole.stress[0, 0][[1, 0, 2]] * [1, 1, -1],
+                                                rel=1e-9)
+    assert homogenize_subregions(x, r, pairs, box, 1, 1).stress is None
+
+
 def test_rotating_the_packing_by_90_degrees_rotates_the_maps(rng):
     """(x, y) → (L − y, x) turns columns into rows: K̃xx ↔ K̃yy, K̃xy and f change sign."""
     x, r, pairs = _random_packing(rng)
