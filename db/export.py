@@ -11,11 +11,18 @@ import hashlib
 import json
 from pathlib import Path
 
+import h5py
 import numpy as np
+
+from grainheat.services.rve.hull import polygon_area
+from grainheat.services.rve.stress import stress_descriptors
 
 from .store import Store
 
 COLUMNS = ("porosity", "f", "fxx", "fyy", "fxy", "kxx", "kyy", "kxy")
+# the stress state of each RVE (services.rve.stress), from its arrays file, when asked for;
+# under the 90° rotation s changes sign and the mean stress stays
+DESCRIPTORS = ("stress_anisotropy", "log_mean_stress")
 
 
 class CorruptData(RuntimeError):
@@ -47,31 +54,53 @@ def verified_rows(store: Store, on_corrupt: str = "fail",
 
 
 def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail",
-            skipped: list | None = None) -> dict:
+            skipped: list | None = None, descriptors: bool = False) -> dict:
     """Columns as arrays plus ``key`` (RVE key) and ``rotation`` (0 or 90), one row each,
-    from the rows whose arrays file is intact (:func:`verified_rows`)."""
+    from the rows whose arrays file is intact (:func:`verified_rows`); with ``descriptors``
+    also the :data:`DESCRIPTORS` columns, computed from each RVE's arrays."""
     if augment not in (None, "none", "rot90"):
         raise ValueError(f"augment must be 'rot90' or 'none', got {augment!r}")
     rows = verified_rows(store, on_corrupt, skipped)
     base = {c: np.array([r[c] for r in rows], dtype=float) for c in COLUMNS}
+    columns = COLUMNS
+    if descriptors:
+        young = store.material_young_modulus()
+        measured = [_stress_of(store.arrays_path(r), young) for r in rows]
+        base.update({c: np.array([m[c] for m in measured], dtype=float) for c in DESCRIPTORS})
+        columns = COLUMNS + DESCRIPTORS
     keys = np.array([r["key"] for r in rows])
-    out = {c: base[c] for c in COLUMNS}
+    out = {c: base[c] for c in columns}
     out["key"], out["rotation"] = keys, np.zeros(len(rows), dtype=np.int64)
     if augment == "rot90":
         twin = {"porosity": base["porosity"], "f": -base["f"], "fxx": base["fyy"],
                 "fyy": base["fxx"], "fxy": -base["fxy"], "kxx": base["kyy"], "kyy": base["kxx"],
                 "kxy": -base["kxy"]}
-        out = {c: np.concatenate([out[c], twin[c]]) for c in COLUMNS}
+        if descriptors:
+            twin.update(stress_anisotropy=-base["stress_anisotropy"],
+                        log_mean_stress=base["log_mean_stress"])
+        out = {c: np.concatenate([out[c], twin[c]]) for c in columns}
         out["key"] = np.concatenate([keys, keys])
         out["rotation"] = np.concatenate([np.zeros(len(rows), np.int64),
                                           np.full(len(rows), 90, np.int64)])
     return out
 
 
+def _stress_of(path: Path, young_modulus: float) -> dict:
+    """The stress descriptors of one RVE from its arrays file (its considered contacts over
+    its hull, as Eq. 17 counts them)."""
+    with h5py.File(path, "r") as f:
+        g = f["rve"]
+        x, radius, hull = g["position"][()], g["radius"][()], g["hull"][()]
+        pairs = g["contacts/pairs"][()][g["contacts/considered"][()]]
+    return stress_descriptors(x, radius, pairs, polygon_area(hull), young_modulus)
+
+
 def dataset_hash(data: dict) -> str:
-    """sha256 over the rows in a canonical order (what a model card records)."""
+    """sha256 over the rows in a canonical order (what a model card records): the columns,
+    and the descriptors where the dataset has them."""
     order = np.lexsort((data["rotation"], data["key"]))
-    payload = {c: np.asarray(data[c])[order].tolist() for c in (*COLUMNS, "key", "rotation")}
+    columns = (*COLUMNS, *(c for c in DESCRIPTORS if c in data))
+    payload = {c: np.asarray(data[c])[order].tolist() for c in (*columns, "key", "rotation")}
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 

@@ -14,9 +14,12 @@ only the failures the job itself raised.
 """
 from __future__ import annotations
 
+import errno
 import hashlib
+import io
 import json
 import os
+import shutil
 import sqlite3
 import time
 import uuid
@@ -32,8 +35,61 @@ from .h5 import write_rve
 from .schema import migrate
 
 
+BUSY_TIMEOUT_S = 30.0  # how long a statement waits for another process's lock, s
+
+
 class StoreError(ValueError):
     """The database file is missing or is not a grainheat database (bad input, exit 2)."""
+
+
+class DatabaseFailure(RuntimeError):
+    """The machine failed the database: a full disk, a lock held by another process past
+    :data:`BUSY_TIMEOUT_S`, an I/O error, a corrupt file (exit 1; nothing stored is lost)."""
+
+
+# SQLite's primary result codes that say the machine failed, not the code (sqlite3.h)
+_BUSY, _LOCKED, _NOMEM, _READONLY, _IOERR, _CORRUPT, _FULL, _CANTOPEN, _PROTOCOL, _NOTADB = \
+    5, 6, 7, 8, 10, 11, 13, 14, 15, 26
+
+
+def machine_failure(err: BaseException, path: Path) -> BaseException | None:
+    """What to raise instead of ``err`` when it is a failure of the machine, not of the
+    code: :class:`DatabaseFailure` (or ``MemoryError``) with a message that says what happened
+    to ``path`` and what to do; None for anything else (an SQL error is a bug)."""
+    if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        return DatabaseFailure(f"{path}: no space left for the database or its arrays "
+                               f"({err.strerror}: {err.filename}); free some space and run "
+                               "again: what was stored is kept")
+    code = getattr(err, "sqlite_errorcode", None)
+    if not isinstance(err, sqlite3.Error) or code is None:
+        return None
+    code &= 0xFF
+    if code in (_BUSY, _LOCKED, _PROTOCOL):
+        return DatabaseFailure(f"{path}: the database is locked by another process (waited "
+                               f"{BUSY_TIMEOUT_S:g} s: {err}); run again once it is done")
+    if code == _FULL or (code in (_IOERR, _CANTOPEN) and _disk_full(path)):
+        return DatabaseFailure(f"{path}: the disk is full ({err}); free some space and run "
+                               "again: what was stored is kept")
+    if code in (_IOERR, _CANTOPEN):
+        return DatabaseFailure(f"{path}: the database file cannot be read or written ({err}); "
+                               "check the disk and the file's folder")
+    if code in (_CORRUPT, _NOTADB):
+        return DatabaseFailure(f"{path}: the database file is corrupt ({err}); restore it "
+                               "from a copy (`grainheat db check` lists what is readable)")
+    if code == _READONLY:
+        return DatabaseFailure(f"{path}: the database cannot be written ({err}); check its "
+                               "permissions and those of its folder")
+    if code == _NOMEM:
+        return MemoryError(f"SQLite on {path}: {err}")
+    return None
+
+
+def _disk_full(path: Path, below: int = 1 << 20) -> bool:
+    """Whether the disk holding ``path`` has less than ``below`` bytes free."""
+    try:
+        return shutil.disk_usage(Path(path).parent).free < below
+    except OSError:
+        return False
 
 
 class Store:
@@ -63,7 +119,7 @@ class Store:
             raise StoreError(f"{self.path}: an empty file, not a grainheat database (make one "
                              "with `grainheat campaign plan`)")
         try:
-            self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+            self.conn = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
             self.conn.row_factory = sqlite3.Row
             self._check_tables()  # before WAL, which another program's file would keep
             self.conn.execute("PRAGMA journal_mode = WAL")
@@ -71,6 +127,9 @@ class Store:
             self.conn.execute("PRAGMA synchronous = NORMAL")
             before = migrate(self.conn)
         except sqlite3.DatabaseError as err:
+            failure = machine_failure(err, self.path)
+            if failure is not None and getattr(err, "sqlite_errorcode", 0) & 0xFF != _NOTADB:
+                raise failure from None  # locked, a full disk, a corrupt grainheat database
             raise StoreError(f"{self.path}: not a grainheat database ({err})") from None
         if 0 < before < 2:  # rows written before checksums: record those of intact files
             self.record_missing_checksums()
@@ -95,18 +154,33 @@ class Store:
     def __enter__(self) -> Store:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, kind, err, tb) -> None:
+        """Close; a failure of the machine inside the block (a full disk, a lock held past
+        the timeout, a corrupt file) leaves as :class:`DatabaseFailure` saying what to do."""
+        try:
+            self.close()
+        except sqlite3.Error:
+            if err is None:
+                raise
+        failure = machine_failure(err, self.path) if err is not None else None
+        if failure is not None:
+            raise failure from err
 
     @contextmanager
     def transaction(self):
+        """``BEGIN IMMEDIATE`` … ``COMMIT``; on any error (a failed COMMIT too) rolled back,
+        unless SQLite already did (it may, on a full disk or an I/O error), and re-raised."""
         self.conn.execute("BEGIN IMMEDIATE")
         try:
             yield self.conn
+            self.conn.execute("COMMIT")
         except BaseException:
-            self.conn.execute("ROLLBACK")
+            if self.conn.in_transaction:
+                try:
+                    self.conn.execute("ROLLBACK")
+                except sqlite3.Error:  # the original error says more
+                    pass
             raise
-        self.conn.execute("COMMIT")
 
     # ------------------------------------------------------------------ specs and jobs
     def enqueue(self, specs, campaign: str) -> int:
@@ -223,12 +297,25 @@ class Store:
         whether it was stored."""
         key = result.spec.key()
         name = f"{key}.h5"
-        self.arrays_dir.mkdir(exist_ok=True)
+        # HDF5 writes into memory and Python writes the bytes: a full disk is then a plain
+        # OSError (ENOSPC), while HDF5 failing a write of its own left a file it later
+        # crashed on (SIGSEGV at exit, issue 25)
+        image = io.BytesIO()
+        with h5py.File(image, "w") as f:
+            write_rve(f, "rve", result)
+        data = image.getbuffer()
+        checksum = hashlib.sha256(data).hexdigest()
         partial = self._partial(key, token or uuid.uuid4().hex)
         try:
-            with h5py.File(partial, "w") as f:
-                write_rve(f, "rve", result)
-            checksum = file_sha256(partial)
+            try:
+                self.arrays_dir.mkdir(exist_ok=True)
+                with partial.open("wb") as out:
+                    out.write(data)
+            except OSError as err:
+                failure = machine_failure(err, self.path)
+                if failure is None:
+                    raise
+                raise failure from None
             s = result.summary()
             row = ResultRow.from_summary(s, _code_version())
             cols = ", ".join(("key", *RESULT_COLUMNS, "arrays", "summary", "created",
@@ -282,10 +369,17 @@ class Store:
 
     def material_conductivity(self) -> float:
         """k (W/(m·K)) of the database's material (the first one, as a campaign has one)."""
+        return float(self._material()["conductivity"])
+
+    def material_young_modulus(self) -> float:
+        """E (Pa) of the database's material (Eq. 7's stiffness, for the contact forces)."""
+        return float(self._material()["young_modulus"])
+
+    def _material(self) -> dict:
         row = self.conn.execute("SELECT json FROM materials LIMIT 1").fetchone()
         if row is None:
             raise ValueError(f"{self.path}: the database has no material")
-        return float(json.loads(row["json"])["conductivity"])
+        return json.loads(row["json"])
 
     def job_cost(self) -> dict:
         """The finished RVE jobs: how many, their disk counts, and the sum of their wall
@@ -358,10 +452,45 @@ class Store:
             done += 1
         return done
 
+    def integrity(self, most: int = 20) -> list[str]:
+        """What SQLite's ``PRAGMA quick_check`` finds wrong with the file's pages (at most
+        ``most`` lines; [] if it is intact)."""
+        lines = [r[0] for r in self.conn.execute(f"PRAGMA quick_check({int(most)})")]
+        return [] if lines == ["ok"] else lines
+
+    def require_intact(self) -> None:
+        """:class:`DatabaseFailure` if :meth:`integrity` finds damaged pages (an export
+        must not read rows from a file that may have lost some)."""
+        damage = self.integrity(5)
+        if damage:
+            raise DatabaseFailure(f"{self.path}: the database file is corrupt (PRAGMA "
+                                  f"quick_check: {'; '.join(damage)}); restore it from a copy "
+                                  "(`grainheat db check` lists what is readable)")
+
     def check(self) -> dict:
-        """The whole database against its files: each result row's arrays
-        (:meth:`verify_row`), files without a row, temporary files left behind, jobs marked
-        done without a row, and running jobs whose lease expired."""
+        """The whole database against its files: the file's own pages (:meth:`integrity`),
+        each result row's arrays (:meth:`verify_row`), files without a row, temporary files
+        left behind, jobs marked done without a row, and running jobs whose lease expired.
+        A damaged file is the first problem; what can still be read is checked after it."""
+        damage = self.integrity()
+        try:
+            report = self._check_rows()
+        except sqlite3.DatabaseError as err:
+            if not damage or machine_failure(err, self.path) is None:
+                raise
+            report = {"db": str(self.path), "rows": 0, "rows_ok": 0,
+                      "rows_without_checksum": 0, "problems": [], "files_without_row": [],
+                      "temporary_files": [], "expired_leases": 0, "jobs": None,
+                      "unreadable": str(err)}
+        report["database_file"] = damage or "ok"
+        if damage:
+            report["problems"].insert(0, {"key": None, "problem": "the database file is "
+                                          f"corrupt (PRAGMA quick_check: {'; '.join(damage[:3])}"
+                                          f"{'; …' if len(damage) > 3 else ''}); restore it "
+                                          "from a copy"})
+        return report
+
+    def _check_rows(self) -> dict:
         rows = self.results()
         bad = [{"key": r["key"], "problem": p} for r in rows
                if (p := self.verify_row(r)) is not None]

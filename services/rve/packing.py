@@ -15,7 +15,10 @@ Protocol (every number a field of :class:`PackingSpec`):
    ``approach_speed`` while the box porosity is above ``approach_porosity`` (the disks are
    far from jamming, which is near 20 % box porosity for this material) and at
    ``wall_speed`` from there to the final box. They stop exactly on the final box: the last
-   stretch's speed is adjusted to land there in a whole number of steps.
+   stretch's speed is adjusted to land there in a whole number of steps. With
+   ``preparation = "equal_strain_rates"`` the margins are in proportion to the box sides
+   instead, so every wall's travel is too: equal strain rates, another strain path that
+   leaves another stress anisotropy (the state (η, f) cannot see; :mod:`.stress`).
 3. **Relax** with the walls fixed until mechanical equilibrium: kinetic/elastic energy below
    ``kinetic_ratio`` and mean |Σf| / mean normal contact force below ``unbalanced_ratio``
    (:func:`grainheat.services.rve.protocol.relax`), and (``stable_contacts``) the set of
@@ -47,6 +50,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import h5py
 import numpy as np
@@ -84,6 +88,11 @@ class PackingSpec(RelaxationSettings):
                                           "second, 0.005)")
     stable_contacts: bool = Field(True, description="equilibrium also needs the touching "
                                                     "pairs unchanged over a check interval")
+    preparation: Literal["equal_speeds", "equal_strain_rates"] = Field(
+        "equal_speeds", description="the strain path: equal wall speeds (equal margins; the "
+                                    "5 : 1 box strained five times more vertically) or wall "
+                                    "speeds in proportion to the box sides (equal strain "
+                                    "rates: another stress anisotropy)")
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     run: RunSettings = RunSettings()
@@ -149,6 +158,22 @@ class Packing:
 Progress = Callable[[str, int], None]
 
 
+def margins(width: float, height: float, solid_area: float, porosity: float,
+            preparation: str) -> np.ndarray:
+    """Margins (d_x, d_y), m, of the box (W + 2 d_x) × (H + 2 d_y) of box porosity
+    ``porosity``: equal for "equal_speeds" (the walls travel alike), in proportion to the
+    sides for "equal_strain_rates" (d = α (W, H): the walls travel in proportion)."""
+    if preparation == "equal_speeds":
+        return np.full(2, margin_for_porosity(width, height, solid_area, porosity))
+    alpha = (math.sqrt(solid_area / (1.0 - porosity) / (width * height)) - 1.0) / 2.0
+    return alpha * np.array([width, height])
+
+
+def _margin_record(d: np.ndarray) -> float | list[float]:
+    """One number for equal margins (as the provenance always had it), else (d_x, d_y)."""
+    return float(d[0]) if d[0] == d[1] else [float(d[0]), float(d[1])]
+
+
 def margin_for_porosity(width: float, height: float, solid_area: float,
                         porosity: float) -> float:
     """Margin d (m) such that the box (W + 2d) × (H + 2d) has box porosity ``porosity``."""
@@ -189,15 +214,15 @@ def make_packing(spec: PackingSpec, progress: Progress | None = None,
             f"{spec.width} m × {spec.height} m; it must lie in (0, approach_porosity = "
             f"{spec.approach_porosity}): change particles, width or height")
     w, h = spec.width, spec.height
-    d0 = margin_for_porosity(w, h, solid, spec.initial_porosity)
-    d1 = margin_for_porosity(w, h, solid, spec.approach_porosity)
+    d0 = margins(w, h, solid, spec.initial_porosity, spec.preparation)
+    d1 = margins(w, h, solid, spec.approach_porosity, spec.preparation)
     centre = np.array([0.5 * w, 0.5 * h])
-    position = random_placement(radius, w + 2 * d0, spec.seed, height=h + 2 * d0) + centre
-    walls = Walls.box(-d0, w + d0, -d0, h + d0)
+    position = random_placement(radius, w + 2 * d0[0], spec.seed, height=h + 2 * d0[1]) + centre
+    walls = Walls.box(-d0[0], w + d0[0], -d0[1], h + d0[1])
     sim = DemSimulation(Particles.at_rest(position, radius, spec.material.density), walls,
                         spec.material, spec.run.model_copy(update={"thermal": False}))
     final = np.array([0.0, w, 0.0, h])
-    approach_steps = _move_walls(sim, final + d1 * np.array([-1.0, 1.0, -1.0, 1.0]),
+    approach_steps = _move_walls(sim, final + np.repeat(d1, 2) * np.array([-1.0, 1.0, -1.0, 1.0]),
                                  spec.approach_speed, progress, "approach")
     t1 = time.perf_counter()
     compression_steps = _move_walls(sim, final, spec.wall_speed, progress, "compress")
@@ -212,7 +237,7 @@ def make_packing(spec: PackingSpec, progress: Progress | None = None,
         "steps": {"approach": approach_steps, "compression": compression_steps,
                   "relaxation": relax_steps},
         "time_step_s": sim.dt, "critical_time_step_s": sim.critical_time_step,
-        "initial_margin_m": d0, "approach_margin_m": d1,
+        "initial_margin_m": _margin_record(d0), "approach_margin_m": _margin_record(d1),
         "equilibrium": {"converged": bool(converged), "kinetic_ratio": kinetic,
                         "unbalanced_ratio": unbalanced,
                         "criterion": f"kinetic/elastic < {spec.kinetic_ratio} and mean |Σf| / "

@@ -56,3 +56,16 @@ def stress_anisotropy(sigma: np.ndarray) -> float:
     """s = (σxx − σyy) / (σxx + σyy), dimensionless (module docstring); NaN without load."""
     mean = float(sigma[0, 0] + sigma[1, 1])
     return float(sigma[0, 0] - sigma[1, 1]) / mean if mean > 0 else float("nan")
+
+
+def stress_descriptors(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray, volume: float,
+                       young_modulus: float) -> dict:
+    """The surrogate's stress inputs of a region from its contacts' elastic normal forces
+    alone (the tangential springs are not kept for every RVE, and at rest they carry a small
+    share of the symmetric stress): ``stress_anisotropy`` s (dimensionless) and
+    ``log_mean_stress`` ln(p / 1 Pa) of the mean stress p = (σxx + σyy)/2."""
+    sigma = love_weber_stress(x, pairs, contact_forces(x, radius, pairs, young_modulus),
+                              None, volume)
+    mean = 0.5 * float(sigma[0, 0] + sigma[1, 1])
+    return {"stress_anisotropy": stress_anisotropy(sigma),
+            "log_mean_stress": float(np.log(mean)) if mean > 0 else float("nan")}

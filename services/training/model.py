@@ -1,5 +1,5 @@
-"""The surrogate Ψ: (η, f) → (K̃xx, K̃yy), 2–16–2, tanh hidden layer, linear outputs
-(docs/method.md §4).
+"""The surrogate Ψ: (η, f, …) → (K̃xx, K̃yy), d–16–2 for d inputs (the method's 2–16–2 on
+(η, f)), tanh hidden layer, linear outputs (docs/method.md §4).
 
 The input scaling (to [−1, 1] over the training ranges) is part of the module, so the
 exported graph takes raw (η, f). Imports torch: training only.
@@ -22,7 +22,7 @@ class SurrogateNet(nn.Module):
         self.register_buffer("x_centre", torch.tensor((np.asarray(x_max) + np.asarray(x_min)) / 2,
                                                       dtype=torch.float32))
         self.register_buffer("x_half_span", torch.tensor(span / 2, dtype=torch.float32))
-        self.hidden = nn.Linear(2, hidden)
+        self.hidden = nn.Linear(len(span), hidden)
         self.out = nn.Linear(hidden, 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

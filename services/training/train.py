@@ -70,8 +70,10 @@ def train(split: Split, seed: int = 0, epochs: int = 5000, learning_rate: float 
         model.out.weight.mul_(scale[:, None])
         model.out.bias.mul_(scale).add_(torch.tensor(y_mean, dtype=torch.float32))
     metrics: dict[str, Any] = {}
-    for name, x, y in (("train", split.x_train, split.y_train), ("validation", split.x_val,
-                                                                  split.y_val)):
+    parts = [("train", split.x_train, split.y_train), ("validation", split.x_val, split.y_val)]
+    if len(split.y_test):  # RVEs that neither the fit nor its early stop ever saw
+        parts.append(("test", split.x_test, split.y_test))
+    for name, x, y in parts:
         y_hat = predict(model, x)
         r2, err = r_squared(y, y_hat), rmse(y, y_hat)
         metrics[name] = {"r2_kxx": float(r2[0]), "r2_kyy": float(r2[1]),

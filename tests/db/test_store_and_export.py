@@ -50,6 +50,39 @@ def test_rot90_augmentation_identities_on_every_row(filled):
     assert np.allclose(data["f"], data["fxx"] - data["fyy"], atol=1e-15)
 
 
+def test_the_stress_descriptors_come_from_each_rves_arrays_and_turn_with_its_twin(filled):
+    """The descriptors are the RVE's considered contacts over its hull, recomputed here from
+    its arrays file by hand; the 90° twin flips s and keeps the mean stress; they enter the
+    dataset hash only when asked for."""
+    import h5py
+
+    from grainheat.services.rve.hull import polygon_area
+    from grainheat.services.rve.stress import contact_forces, love_weber_stress
+
+    with Store(filled) as store:
+        data = dataset(store, "rot90", descriptors=True)
+        plain = dataset(store, "rot90")
+        rows = store.results()
+        paths = [store.arrays_path(r) for r in rows]
+    n = len(rows)
+    assert np.array_equal(data["stress_anisotropy"][:n], -data["stress_anisotropy"][n:])
+    assert np.array_equal(data["log_mean_stress"][:n], data["log_mean_stress"][n:])
+    for k, path in enumerate(paths):
+        with h5py.File(path) as f:
+            g = f["rve"]
+            x, r = g["position"][()], g["radius"][()]
+            pairs = g["contacts/pairs"][()][g["contacts/considered"][()]]
+            area = polygon_area(g["hull"][()])
+        sigma = love_weber_stress(x, pairs, contact_forces(x, r, pairs, 600e6), None, area)
+        assert data["stress_anisotropy"][k] == pytest.approx(
+            (sigma[0, 0] - sigma[1, 1]) / (sigma[0, 0] + sigma[1, 1]), rel=1e-12)
+        assert data["log_mean_stress"][k] == pytest.approx(
+            np.log(0.5 * (sigma[0, 0] + sigma[1, 1])), rel=1e-12)
+    horizontal = rows.index(next(r for r in rows if r["f"] == max(q["f"] for q in rows)))
+    assert data["stress_anisotropy"][horizontal] > 0  # walls pushed sideways: σxx > σyy
+    assert dataset_hash(data) != dataset_hash(plain)
+
+
 def test_export_formats_and_hash(filled, tmp_path):
     """The files, read back from disk, hash to the dataset_sha256 the export reports (csv
     floats are written with repr, so they round-trip exactly); the un-augmented file hashes

@@ -39,6 +39,22 @@ def test_split_keeps_each_rve_with_its_twin():
         assert np.all(counts == 2)
 
 
+def test_a_test_split_is_held_out_from_training_and_validation():
+    data = _synthetic()
+    data["extra"] = np.arange(len(data["key"]), dtype=float)
+    split = split_by_rve(data, 0.2, seed=3, test=0.15, inputs=("porosity", "f", "extra"))
+    train, val, test = (set(k.tolist()) for k in (split.keys_train, split.keys_val,
+                                                   split.keys_test))
+    assert not (train & val or train & test or val & test)
+    assert (len(test), len(val), len(train)) == (9, 12, 39)  # 15 % and 20 % of 60 RVEs
+    assert split.x_test.shape == (18, 3) and split.inputs == ("porosity", "f", "extra")
+    before = np.random.default_rng(3).permutation(np.unique(data["key"]))[:12]
+    same = split_by_rve(data, 0.2, seed=3)  # no test split: the shipped card's split rule
+    assert set(same.keys_val.tolist()) == set(before.tolist())
+    with pytest.raises(ValueError, match="no column"):
+        split_by_rve(_synthetic(), 0.2, inputs=("porosity", "stress_anisotropy"))
+
+
 def test_r_squared_eq_19():
     y = np.array([[1.0, 2.0], [2.0, 4.0], [3.0, 6.0]])
     assert r_squared(y, y) == pytest.approx([1.0, 1.0])

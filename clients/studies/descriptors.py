@@ -1,0 +1,140 @@
+"""``grainheat study descriptors``: which inputs the surrogate needs (docs/validation.md).
+
+(η, f) counts contacts; at equal fabric a packing held in a vertical stress anisotropy loads
+its vertical contacts harder, and they conduct more. This study measures what each candidate
+input set buys. For every candidate (:data:`CANDIDATES`) the method's network (d–16–2, the
+same training job as the shipped model) is fitted on one split of the database's RVEs by key
+(with the 90° twins): training, validation (early stopping) and a **test** split that no part
+of the fit sees. It reports
+
+- R² of K̃xx and K̃yy on the test split (Eq. 19);
+- on each packing given, the validation scene's errors with K from that network at the
+  sub-regions' inputs (the FVM with the answers as a field: the service is not involved, so
+  the candidates compare on the network alone), next to the run without ML.
+
+The stress inputs are the Love–Weber stress of the contacts' elastic normal forces
+(:func:`grainheat.services.rve.stress.stress_descriptors`), by the same rule for an RVE (its
+considered contacts over its hull) and a sub-region (its contacts over its square). Needs
+the train extra (torch).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from grainheat.clients.fvm.scene import ConductivitySpec
+from grainheat.clients.scenes.validation.scene import (
+    COLUMNS,
+    ROWS,
+    ValidationSettings,
+    compare,
+    dem_reference,
+    direct_conductivity,
+    run_fvm,
+)
+from grainheat.db.export import dataset
+from grainheat.db.store import Store
+from grainheat.services.rve.packing import Packing, load_packing
+from grainheat.services.rve.subregions import homogenize_subregions
+from grainheat.services.training.dataset import r_squared, split_by_rve
+
+CANDIDATES = {
+    "η, f": ("porosity", "f"),
+    "η, f, s": ("porosity", "f", "stress_anisotropy"),
+    "η, f, ln p": ("porosity", "f", "log_mean_stress"),
+    "η, f, s, ln p": ("porosity", "f", "stress_anisotropy", "log_mean_stress"),
+}
+
+
+def subregion_inputs(packing: Packing) -> dict:
+    """The candidate inputs of each of the scene's 10 × 2 sub-regions, arrays [ROWS·COLUMNS]
+    in the order of the maps (row 0 at the bottom): the stress from the elastic normal forces
+    alone, as for the RVEs (:func:`grainheat.services.rve.stress.stress_descriptors`)."""
+    spec = packing.spec
+    maps = homogenize_subregions(packing.position, packing.radius, packing.pairs, spec.box,
+                                 ROWS, COLUMNS, young_modulus=spec.material.young_modulus)
+    assert maps.stress is not None and maps.stress_anisotropy is not None  # E was given
+    mean = 0.5 * (maps.stress[..., 0] + maps.stress[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_mean = np.where(mean > 0, np.log(mean), np.nan)
+    return {"porosity": maps.porosity.ravel(), "f": maps.scalar_fabric.ravel(),
+            "stress_anisotropy": maps.stress_anisotropy.ravel(),
+            "log_mean_stress": log_mean.ravel()}
+
+
+def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: int = 5000,
+                         test: float = 0.15, validation: float = 0.15,
+                         progress=None) -> dict:
+    """The table of the module docstring as JSON-able rows, one per candidate."""
+    from grainheat.services.training.train import predict, train  # noqa: PLC0415 (torch)
+
+    say = progress or (lambda message: None)
+    t0 = time.perf_counter()
+    with Store(db) as store:
+        data = dataset(store, "rot90", descriptors=True)
+    settings = ValidationSettings(fvm_tolerance=0.1, checks=False)
+    scenes = []
+    for path in packings:
+        say(f"DEM reference of {path}")
+        packing = load_packing(path)
+        reference = dem_reference(packing, settings)
+        without = compare(packing, reference,
+                          run_fvm(packing, reference, direct_conductivity(packing,
+                                                                          reference.maps)))
+        scenes.append((path, packing, reference, subregion_inputs(packing), without))
+    rows = []
+    for name, inputs in CANDIDATES.items():
+        say(f"training on ({name})")
+        split = split_by_rve(data, validation, seed, test=test, inputs=inputs)
+        fitted = train(split, seed=seed, epochs=epochs)
+        r2 = r_squared(split.y_test, predict(fitted.model, split.x_test))
+        row = {"inputs": name, "columns": list(inputs), "test_rves": int(len(set(
+            split.keys_test.tolist()))), "r2_test_kxx": float(r2[0]),
+            "r2_test_kyy": float(r2[1]),
+            "r2_validation_kxx": fitted.metrics["validation"]["r2_kxx"],
+            "r2_validation_kyy": fitted.metrics["validation"]["r2_kyy"], "packings": []}
+        for path, packing, reference, sub, without in scenes:
+            x = np.column_stack([sub[c] for c in inputs])
+            k = packing.spec.material.conductivity * predict(fitted.model, x)
+            field = ConductivitySpec(provider="field",
+                                     kxx=k[:, 0].reshape(ROWS, COLUMNS).tolist(),
+                                     kyy=k[:, 1].reshape(ROWS, COLUMNS).tolist(), kxy=0.0)
+            c = compare(packing, reference, run_fvm(packing, reference, field))
+            row["packings"].append({
+                "packing": str(path), "errors_percent": c["errors"],
+                "errors_percent_resolved": c["errors_resolved"],
+                "without_ml_percent": without["errors"],
+                "inputs_outside_data": _outside(data, inputs, x)})
+        rows.append(row)
+    return {"candidates": rows, "seed": seed, "epochs": epochs,
+            "split": {"test": test, "validation": validation},
+            "rves": int(len(set(data["key"].tolist()))),
+            "wall_time_s": time.perf_counter() - t0}
+
+
+def _outside(data: dict, inputs: tuple, x: np.ndarray) -> int:
+    """Sub-regions with an input outside the range of the training data (a warning)."""
+    lo = np.array([np.nanmin(data[c]) for c in inputs])
+    hi = np.array([np.nanmax(data[c]) for c in inputs])
+    return int(np.count_nonzero(np.any((x < lo) | (x > hi), axis=1)))
+
+
+def markdown(result: dict) -> str:
+    """The input-selection table."""
+    names = [Path(p["packing"]).name for p in result["candidates"][0]["packings"]]
+    head = ["inputs", "R² test K̃xx", "R² test K̃yy"] + [
+        f"{n}: A / B / mean %" for n in names]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    first = result["candidates"][0]["packings"]
+    lines.append("| without ML (Eq. 17 directly) | | | " + " | ".join(
+        "{A:.2f} / {B:.2f} / {mean:.2f}".format(**p["without_ml_percent"]) for p in first)
+        + " |")
+    for row in result["candidates"]:
+        cells = [row["inputs"], f"{row['r2_test_kxx']:.4f}", f"{row['r2_test_kyy']:.4f}"]
+        cells += ["{A:.2f} / {B:.2f} / {mean:.2f}".format(**p["errors_percent"])
+                  + (f" ({p['inputs_outside_data']} outside)" if p["inputs_outside_data"]
+                     else "") for p in row["packings"]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
