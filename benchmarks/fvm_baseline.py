@@ -1,17 +1,16 @@
 """The 80 × 16, 5000-step FVM scene: grainheat side by side with OpenFOAM's laplacianFoam.
 
-Both run as whole processes, alternately, ``--repeats`` times: ``grainheat fvm run
+Both run as whole processes, alternately, ``repeats`` times: ``grainheat fvm run
 clients/scenes/baseline_isotropic.toml --json`` and laplacianFoam on the anchor's case (PCG
 tol 1e-6, its tutorial setting). Per-step times: grainheat's from its own report;
-laplacianFoam's as (run − 1-step run)/4999.
+laplacianFoam's as (run − 1-step run)/(steps − 1). Without OpenFOAM
+(``/usr/share/openfoam/etc/bashrc``) its row is left out.
 
-    python benchmarks/fvm_baseline.py --repeats 5 --write
+    python benchmarks/suite.py fvm-baseline --write
 """
 from __future__ import annotations
 
-import argparse
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -19,10 +18,31 @@ import tempfile
 import time
 from pathlib import Path
 
-from _tables import replace_section
-
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "clients/scenes/baseline_isotropic.toml"
+ANCHORS = ROOT / "benchmarks" / "peers" / "fvm"
+FOAM = Path("/usr/share/openfoam/etc/bashrc")
+END = 5000.0  # s, the scene's end at dt = 1 s
+
+
+def baseline_scene(folder: Path, end: float = END, tolerance: float | None = None) -> Path:
+    """The baseline scene file, or a copy in ``folder`` cut to ``end`` s (outputs up to it)
+    and with the error-controlled steps at ``tolerance`` K."""
+    if end == END and tolerance is None:
+        return SCENE
+    text = SCENE.read_text()
+    edits = {f"end = {END}": f"end = {end!r}",
+             "times = [500.0, 1000.0, 2000.0, 5000.0]":
+                 f"times = {[t for t in (500.0, 1000.0, 2000.0) if t < end] + [end]}"}
+    if tolerance is not None:
+        edits['scheme = "euler"'] = f'scheme = "euler"\ntolerance = {tolerance!r}'
+    for old, new in edits.items():
+        if text.count(old) != 1:
+            raise RuntimeError(f"{SCENE}: expected one {old!r} to edit")
+        text = text.replace(old, new)
+    path = folder / f"baseline_{end:g}_{tolerance or 0:g}.toml"
+    path.write_text(text)
+    return path
 
 
 def time_grainheat(scene: Path = SCENE) -> tuple[float, dict]:
@@ -37,63 +57,53 @@ def openfoam_case(anchor: Path, work: Path, name: str, *opts: str) -> Path:
     case = work / name
     subprocess.run([sys.executable, str(anchor / "openfoam/make_case.py"), str(case), *opts],
                    check=True, capture_output=True)
-    _foam("blockMesh", case)
+    foam("blockMesh", case)
     return case
 
 
-def _foam(cmd: str, case: Path) -> float:
-    script = (f"source /usr/share/openfoam/etc/bashrc >/dev/null 2>&1; cd '{case}' && "
+def foam(cmd: str, case: Path) -> float:
+    """Wall time (s) of one OpenFOAM command on ``case``."""
+    script = (f"source {FOAM} >/dev/null 2>&1; cd '{case}' && "
               f"rm -rf postProcessing [1-9]* && {cmd} > log.{cmd} 2>&1")
     t0 = time.perf_counter()
     subprocess.run(["bash", "-c", script], check=True)
     return time.perf_counter() - t0
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--anchors", type=Path, default=ROOT / "benchmarks" / "peers" / "fvm")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
-    have_foam = Path("/usr/share/openfoam/etc/bashrc").exists()
-    ours, step_ours, foam, foam_one = [], [], [], []
+def measure(repeats: int = 5, end: float = END, anchors: Path = ANCHORS) -> str:
+    steps = int(round(end))  # dt = 1 s
+    ours, step_ours, runs, runs_one = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
-        if have_foam:
-            stock = openfoam_case(args.anchors, Path(tmp), "stock", "--tol", "1e-6")
-            one = openfoam_case(args.anchors, Path(tmp), "one", "--tol", "1e-6",
+        scene = baseline_scene(Path(tmp), end)
+        if FOAM.exists():
+            stock = openfoam_case(anchors, Path(tmp), "stock", "--tol", "1e-6", "--end-time",
+                                  f"{end:g}", "--write-interval", str(steps))
+            one = openfoam_case(anchors, Path(tmp), "one", "--tol", "1e-6",
                                 "--end-time", "1", "--write-interval", "1")
-        for _ in range(args.repeats):
-            wall, result = time_grainheat()
+        for _ in range(repeats):
+            wall, result = time_grainheat(scene)
             ours.append(wall)
             step_ours.append(result["solver"]["time_per_step_s"])
-            if have_foam:
-                foam.append(_foam("laplacianFoam", stock))
-                foam_one.append(_foam("laplacianFoam", one))
+            if FOAM.exists():
+                runs.append(foam("laplacianFoam", stock))
+                runs_one.append(foam("laplacianFoam", one))
     med = statistics.median
-    res = {"grainheat_process_s": med(ours), "grainheat_per_step_s": med(step_ours),
-           "runs": ours, "cpu": os.cpu_count()}
-    if foam:
-        per_step = (med(foam) - med(foam_one)) / 4999
-        res.update({"laplacianfoam_process_s": med(foam), "laplacianfoam_1step_s": med(foam_one),
-                    "laplacianfoam_per_step_s": per_step,
-                    "process_ratio": med(ours) / med(foam),
-                    "per_step_ratio": med(step_ours) / per_step})
-    print(json.dumps(res, indent=1))
-    if args.write:
-        rows = ["| code | whole process (median) | per step |", "|---|---|---|",
-                "| grainheat `fvm run` (implicit Euler, LAPACK banded Cholesky) | "
-                 f"{res['grainheat_process_s']:.2f} s"
-                f" | {res['grainheat_per_step_s'] * 1e6:.0f} µs |"]
-        if foam:
-            rows.append(f"| OpenFOAM v1912 laplacianFoam (PCG 1e-6) | "
-                        f"{res['laplacianfoam_process_s']:.2f} s | "
-                        f"{res['laplacianfoam_per_step_s'] * 1e6:.0f} µs |")
-            ratio = res["process_ratio"]
-            rows.append(f"\n**grainheat / laplacianFoam: whole process {ratio:.2f}×, "
-                        f"per step {res['per_step_ratio']:.2f}×** (medians of {args.repeats} "
-                        "alternating runs; < 1 means grainheat is faster)")
-        replace_section(ROOT / "BENCHMARKS.md", "fvm-baseline", "\n".join(rows))
+    rows = ["| code | whole process (median) | per step |", "|---|---|---|",
+            f"| grainheat `fvm run` (implicit Euler, LAPACK banded Cholesky) | {med(ours):.2f} s"
+            f" | {med(step_ours) * 1e6:.0f} µs |"]
+    if runs:
+        per_step = (med(runs) - med(runs_one)) / max(steps - 1, 1)
+        rows.append(f"| OpenFOAM v1912 laplacianFoam (PCG 1e-6) | {med(runs):.2f} s | "
+                    f"{per_step * 1e6:.0f} µs |")
+        rows.append(f"\n**grainheat / laplacianFoam: whole process {med(ours) / med(runs):.2f}×, "
+                    f"per step {med(step_ours) / per_step:.2f}×** (medians of {repeats} "
+                    "alternating runs; < 1 means grainheat is faster)")
+    else:
+        rows.append("\nOpenFOAM (laplacianFoam) is not installed here: grainheat's side only.")
+    return "\n".join(rows)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("fvm-baseline")

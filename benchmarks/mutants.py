@@ -7,21 +7,20 @@ Every mutant compiles into a fresh throw-away cache: numba keys a cached kernel 
 file only, so a kernel that inlines a mutated function from another module (contact_laws
 into forces) would otherwise be reused stale. A mutant is *killed* when those tests fail.
 
-    python benchmarks/mutants.py --write          # the kill table into BENCHMARKS.md (~10 min)
-    python benchmarks/mutants.py --only fvm       # the mutants of one area
+    python benchmarks/suite.py mutants --write           # the kill table (~10 min)
+    python benchmarks/suite.py mutants --only fvm        # the mutants of one area
+    python benchmarks/suite.py mutants --dry true        # list them, check each applies
 """
 from __future__ import annotations
 
-import argparse
 import os
+import signal
 import subprocess
 import sys
 import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-
-from _tables import replace_section
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -104,9 +103,9 @@ MUTANTS = [
            "& (point[:, 1] <= y1))", ("tests/validation/test_subregions.py",),
            "sub-regions not half-open at the top"),
     # ---- storage (db/) and the validation packing file
-    Mutant("storage", "db/store.py", '"f": s["f"], "kxx": s["conductivity_dimensionless"]["xx"],',
-           '"f": s["f"], "kxx": s["conductivity_dimensionless"]["yy"],',
-           ("tests/db/test_stored_values.py",), "stored K̃xx is K̃yy"),
+    Mutant("storage", "services/contracts/result_row.py", 'kxx=k["xx"], kyy=k["yy"],',
+           'kxx=k["yy"], kyy=k["yy"],', ("tests/db/test_stored_values.py",),
+           "stored K̃xx is K̃yy"),
     Mutant("storage", "services/rve/h5.py", "with h5py.File(partial, \"w\") as f:",
            "partial = path\n    with h5py.File(partial, \"w\") as f:",
            ("tests/db/test_stored_values.py",), "HDF5 written in place, not atomically"),
@@ -119,10 +118,9 @@ MUTANTS = [
            '*(f"{float(data[c][i]):.6g}" for c in COLUMNS)',
            ("tests/db/test_store_and_export.py",),
            "CSV floats rounded to 6 digits"),
-    Mutant("storage", "services/rve/packing.py",
-           'f.create_dataset("radius", data=packing.radius, **gz)',
-           'f.create_dataset("radius", data=packing.radius.astype("f4"), **gz)',
-           ("tests/validation/test_packing.py",), "packing radii stored in float32"),
+    Mutant("storage", "services/rve/packing.py", '"radius": (packing.radius, "m"),',
+           '"radius": (packing.radius.astype("f4"), "m"),',
+           ("tests/rve/test_packing.py",), "packing radii stored in float32"),
     # ---- surrogate and its validity region
     Mutant("surrogate", "services/contracts/card.py",
            "return np.all(p @ normal.T >= offset - tolerance, axis=1)",
@@ -140,7 +138,7 @@ MUTANTS = [
            "if normal[e, 0] * eta + normal[e, 1] * fi > offset[e]:",
            ("tests/inference/test_surrogate.py",), "hot-path hull test inverted"),
     Mutant("service", "services/inference/route.py", "commas += chunk.count(b\",\")",
-           "commas += 0", ("tests/inference/test_hardening.py",),
+           "commas += 0", ("tests/inference/test_requests_and_connections.py",),
            "a JSON body's item bound not counted while it arrives"),
     Mutant("surrogate", "services/training/train.py", "    model.load_state_dict(best_state)\n",
            "", ("tests/training/test_early_stopping.py",),
@@ -181,17 +179,28 @@ MUTANTS = [
     # ---- the validation scene
     Mutant("validation", "services/rve/heating.py",
            "+ 1.5 * (energy[-1] - energy[1])", "+ 1.4 * (energy[-1] - energy[1])",
-           ("tests/validation/test_heat_and_sampling.py",), "BDF2 energy identity"),
+           ("tests/rve/test_heating.py",), "BDF2 energy identity"),
     Mutant("validation", "clients/scenes/validation/sampling.py",
            "self.weight = np.where(active, np.asarray(weight, float), 0.0)",
            "self.weight = np.where(active, 1.0, 0.0)",
-           ("tests/validation/test_heat_and_sampling.py",),
+           ("tests/validation/test_sampling.py",),
            "cell means not volume-weighted"),
     Mutant("validation", "services/rve/heating.py",
            "    active[graph.wall_links[:, 0]] = True\n", "",
-           ("tests/validation/test_heat_and_sampling.py",),
+           ("tests/rve/test_heating.py",),
            "disks touching only the heated wall left out"),
 ]
+
+
+def applies(m: Mutant) -> str:
+    """"" if the mutant applies (its text once in its file, its tests there), else why not."""
+    path = ROOT / m.file
+    if not path.exists():
+        return f"{m.file} is gone"
+    count = path.read_text().count(m.old)
+    missing = [t for t in m.tests if not (ROOT / t).exists()]
+    return "; ".join(([f"its text occurs {count} times in {m.file}"] if count != 1 else [])
+                     + ([f"no {', '.join(missing)}"] if missing else []))
 
 
 def run_mutant(m: Mutant, cache: str) -> tuple[bool, float, str]:
@@ -217,38 +226,45 @@ def run_mutant(m: Mutant, cache: str) -> tuple[bool, float, str]:
     return out.returncode != 0, time.perf_counter() - t0, last
 
 
-def main() -> None:
-    import signal
+def _row(m: Mutant, outcome: str, seconds: str) -> str:
+    return (f"| {m.area} | `{m.file}` | {m.what} | {', '.join(f'`{t}`' for t in m.tests)} "
+            f"| {outcome} | {seconds} |")
 
+
+def measure(only: str | None = None, dry: bool = False) -> str:
+    """Run the mutants (of area ``only``); ``dry``: list them and check that each applies,
+    running nothing."""
+    chosen = [m for m in MUTANTS if only in (None, m.area)]
+    header = ["| area | module | mutation | killed by | killed | s |", "|---|---|---|---|---|---|"]
+    if dry:
+        problems = {m.what: applies(m) for m in chosen}
+        broken = {k: v for k, v in problems.items() if v}
+        if broken:
+            raise RuntimeError("mutants that no longer apply: " + "; ".join(
+                f"{k} ({v})" for k, v in broken.items()))
+        return "\n".join([f"{len(chosen)} mutants, each applies (not run).", "", *header,
+                          *(_row(m, "not run", "") for m in chosen)])
     # a SIGTERM must still run the restore in run_mutant's ``finally``
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true")
-    parser.add_argument("--only", default=None, help="one area: " + ", ".join(
-        sorted({m.area for m in MUTANTS})))
-    args = parser.parse_args()
-    chosen = [m for m in MUTANTS if args.only in (None, m.area)]
+    previous = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     rows = []
-    for k, m in enumerate(chosen, 1):
-        with tempfile.TemporaryDirectory() as cache:
-            killed, seconds, last = run_mutant(m, cache)
-        rows.append((m, killed, seconds))
-        print(f"[{k}/{len(chosen)}] {'killed ' if killed else 'SURVIVED'} {m.file}: {m.what} "
-              f"({seconds:.0f} s; {last})", flush=True)
-    killed = sum(r[1] for r in rows)
-    lines = [f"{killed} of {len(rows)} mutants killed "
-             f"({100 * killed / max(len(rows), 1):.0f} %).", "",
-             "| area | module | mutation | killed by | killed | s |", "|---|---|---|---|---|---|"]
-    for m, k, s in rows:
-        lines.append(f"| {m.area} | `{m.file}` | {m.what} | {', '.join(f'`{t}`' for t in m.tests)} "
-                     f"| {'yes' if k else '**no**'} | {s:.0f} |")
-    body = "\n".join(lines)
-    print(body)
-    if args.write:
-        replace_section(ROOT / "BENCHMARKS.md", "mutants", body)
-    if killed != len(rows):
-        raise SystemExit(1)
+    try:
+        for k, m in enumerate(chosen, 1):
+            with tempfile.TemporaryDirectory() as cache:
+                killed, seconds, last = run_mutant(m, cache)
+            rows.append((m, killed, seconds))
+            print(f"[{k}/{len(chosen)}] {'killed ' if killed else 'SURVIVED'} {m.file}: "
+                  f"{m.what} ({seconds:.0f} s; {last})", flush=True)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    kills = sum(r[1] for r in rows)
+    if kills != len(rows):
+        print(f"{len(rows) - kills} mutants SURVIVED", file=sys.stderr)
+    return "\n".join([f"{kills} of {len(rows)} mutants killed "
+                      f"({100 * kills / max(len(rows), 1):.0f} %).", "", *header,
+                      *(_row(m, "yes" if k else "**no**", f"{s:.0f}") for m, k, s in rows)])
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("mutants")

@@ -2,28 +2,28 @@
 ``grainheat bench pareto``, the tables and figures of docs/benchmarks.md (its "pareto"
 section).
 
-    python benchmarks/pareto.py --write        # ~15 min (six RVE campaigns of 20)
-    python benchmarks/pareto.py --quick        # ~30 s, prints only
+    python benchmarks/suite.py pareto --write          # ~15 min (six RVE campaigns of 20)
+    python benchmarks/suite.py pareto --quick true     # ~30 s, prints only
+    python benchmarks/suite.py pareto --write --from-json ANSWER.json   # no runs
 """
 from __future__ import annotations
 
-import argparse
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from _tables import replace_section
+from _tables import command
 
-from grainheat.clients.scenes.validation.pareto import (
+from grainheat.clients.studies.pareto import (
     BASE_SEED,
     RVE_POROSITIES,
     RVE_RATIOS,
     run_pareto,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "benchmarks.md"
-FIGURES = ROOT / "docs" / "figures"
 MARKERS = {"direct": "o", "ann": "s", "delaunay": "^", "quadratic": "D"}
 
 
@@ -51,7 +51,7 @@ def _panel(ax, points, front, cost, title, xlabel):
     ax.legend(fontsize=7)
 
 
-def figures(result: dict) -> None:
+def draw(result: dict, folder: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -77,7 +77,7 @@ def figures(result: dict) -> None:
     ax.set_yscale("log")
     ax.set_ylabel("worst of A, B, mean (% of 100 K)")
     fig.tight_layout()
-    fig.savefig(FIGURES / "pareto_stages.png", dpi=110)
+    fig.savefig(folder / "pareto_stages.png", dpi=110)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
@@ -88,7 +88,7 @@ def figures(result: dict) -> None:
             where="post", color="k", ls="--", lw=1, label="front with a surrogate")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(FIGURES / "pareto_pipeline.png", dpi=110)
+    fig.savefig(folder / "pareto_pipeline.png", dpi=110)
     plt.close(fig)
 
 
@@ -207,7 +207,7 @@ def _rve_reading(result: dict) -> list[str]:
 def document(result: dict) -> str:
     stages = result["stages"]
     lines = [
-        "Regenerate: `cd benchmarks && ../.venv/bin/python pareto.py --write` (about 15 min; "
+        f"Regenerate: `{command('pareto')}` (about 15 min; "
         "`grainheat bench pareto --quick` runs a subset in about 30 s and is a test).", "",
         "Every point runs the validation scene on the shipped 13 500-disk packing and is scored "
         "by the validation report's three figures, max over time of |T_FVM − T_DEM| / 100 K at "
@@ -262,33 +262,66 @@ def document(result: dict) -> str:
         "them. Errors in % of 100 K (so in K) at A, B and for the mean. The explicit model "
         "is the source's DEM heat, not an exact answer: forward Euler is first order, and "
         "near the singular start its own error on single disks reaches tenths of a kelvin "
-        "(`tests/validation/test_heat_and_sampling.py`), so differences of 0.01 K are at "
+        "(`tests/rve/test_heating.py`), so differences of 0.01 K are at "
         "the level of both models' step errors.", "", *rows, ""]
     return "\n".join(lines)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--write", action="store_true")
-    parser.add_argument("--json", type=Path, help="also save the whole answer there")
-    parser.add_argument("--from-json", type=Path,
-                        help="write the section and figures from a saved answer, no runs")
-    args = parser.parse_args()
-    if args.from_json:
-        result = json.loads(args.from_json.read_text())
+@contextmanager
+def tiny(particles: int = 400) -> Iterator[None]:
+    """Cut ``run_pareto(quick=True)`` to seconds (the smoke run; its figures mean nothing): a
+    fresh packing of ``particles`` disks in the paper's box shrunk to their density instead of
+    the shipped one, one 40 × 8 FVM setting at dt = 10 s for both FVM stages, and the DEM stage
+    over 10 s."""
+    import math
+    import tempfile
+
+    import grainheat.clients.studies.pareto as study
+    import grainheat.services.rve.packing as packings
+
+    base = packings.PackingSpec()
+    scale = math.sqrt(particles / base.particles)
+    one = [("40 × 8, Euler dt = 10 s", {"nx": 40, "ny": 8, "fvm_dt": 10.0})]
+    with tempfile.TemporaryDirectory(prefix="grainheat-pareto-smoke-") as tmp:
+        path = Path(tmp) / "packing.h5"
+        packings.save_packing(packings.make_packing(packings.PackingSpec(
+            particles=particles, width=base.width * scale, height=base.height * scale)), path)
+        patches: list[tuple[Any, str, Any]] = [
+            (study, "FVM_QUICK", one), (study, "SURROGATE_FVM_QUICK", one),
+            (study, "DEM_HORIZON", {**study.DEM_HORIZON, True: 10.0})]
+        # wherever run_pareto looks the shipped packing's path up
+        patches += [(module, "default_packing_path", lambda: path)
+                    for module in (study, packings) if hasattr(module, "default_packing_path")]
+        saved = [(module, name, getattr(module, name)) for module, name, _ in patches]
+        try:
+            for module, name, value in patches:
+                setattr(module, name, value)
+            yield
+        finally:
+            for module, name, value in saved:
+                setattr(module, name, value)
+
+
+def measure(figures: Path | None = None, quick: bool = False, smoke: bool = False,
+            json_out: Path | None = None, from_json: Path | None = None) -> str:
+    """Every stage (``quick``: ``grainheat bench pareto --quick``'s subset; ``smoke``: that
+    cut to seconds); ``json_out``: also save the whole answer there; ``from_json``: the
+    section and figures from a saved answer, no runs."""
+    if from_json is not None:
+        result = json.loads(from_json.read_text())
+    elif smoke:
+        with tiny():
+            result = run_pareto(quick=True)
     else:
-        result = run_pareto(quick=args.quick,
-                            progress=lambda label: print(label, flush=True))
-    if args.json:
-        args.json.write_text(json.dumps(result, indent=1, default=float))
-    print(json.dumps({k: result[k] for k in ("cheapest_within_1_percent",
-                                             "cheapest_within_2_percent", "online")},
-                     indent=1, default=float))
-    if args.write:
-        figures(result)
-        replace_section(DOC, "pareto", document(result))
+        result = run_pareto(quick=quick, progress=lambda label: print(label, flush=True))
+    if json_out is not None:
+        json_out.write_text(json.dumps(result, indent=1, default=float))
+    if figures is not None:
+        draw(result, figures)
+    return document(result)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("pareto")

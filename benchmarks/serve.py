@@ -1,30 +1,19 @@
 """Record ``grainheat bench serve`` in BENCHMARKS.md.
 
-    python benchmarks/serve.py --write
+    python benchmarks/suite.py serve --write
 """
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
-from pathlib import Path
-
-from _tables import replace_section
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
+def measure(repeats: int = 200, seconds: float = 5.0) -> str:
     out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "bench", "serve",
-                          "--json"], capture_output=True, text=True, check=True)
-    result = json.loads(out.stdout)
-    print(json.dumps(result, indent=1))
-    if args.write:
-        replace_section(ROOT / "BENCHMARKS.md", "serve", "\n".join(table(result)))
+                          "--repeats", str(repeats), "--seconds", str(seconds), "--json"],
+                         capture_output=True, text=True, check=True)
+    return "\n".join(table(json.loads(out.stdout)))
 
 
 GOALS = [("binary 1 280 items / echo", "binary_1280_over_echo", "≤ 1.3×", "{:.2f}×"),
@@ -71,4 +60,6 @@ def table(result: dict) -> list[str]:
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("serve")

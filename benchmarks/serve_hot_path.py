@@ -1,7 +1,7 @@
 """The service's hot path in-process, the figures of docs/inference.md: JSON parsers and
 encoders on 10⁵ items, and the conductivity route's handler hot and after an idle pause.
 
-    python benchmarks/serve_hot_path.py
+    python benchmarks/suite.py serve-hot-path --write
 """
 from __future__ import annotations
 
@@ -30,15 +30,16 @@ def best(fn, repeats: int = 7) -> float:
     return 1e3 * min(times)
 
 
-def parsers(n: int = 100_000) -> dict:
+def parsers(n: int = 100_000, repeats: int = 7) -> dict:
+    """Fastest of ``repeats`` (ms) of each parser and encoder on ``n`` items."""
     rng = np.random.default_rng(0)
     body = json.dumps({"porosity": rng.uniform(0.1, 0.18, n).tolist(),
                        "fabric": rng.uniform(-0.09, 0.09, n).tolist(),
                        "conductivity": 1.0}).encode()
-    out = {"json.loads": best(lambda: json.loads(body)),
-           "orjson.loads": best(lambda: orjson.loads(body)),
+    out = {"json.loads": best(lambda: json.loads(body), repeats),
+           "orjson.loads": best(lambda: orjson.loads(body), repeats),
            "pydantic model_validate_json (strict)":
-               best(lambda: ConductivityRequest.model_validate_json(body))}
+               best(lambda: ConductivityRequest.model_validate_json(body), repeats)}
     try:
         import msgspec
 
@@ -47,17 +48,17 @@ def parsers(n: int = 100_000) -> dict:
             conductivity: float
             fabric: list[float] | None = None
 
-        out["msgspec (typed)"] = best(lambda: msgspec.json.decode(body, type=Request))
+        out["msgspec (typed)"] = best(lambda: msgspec.json.decode(body, type=Request), repeats)
     except ImportError:
         pass
     k = rng.uniform(1, 2, (3, n))
     inside = np.ones(n, bool)
     out["encode: json.dumps of lists"] = best(lambda: json.dumps(
         {"kxx": k[0].tolist(), "kyy": k[1].tolist(), "kxy": k[2].tolist(),
-         "inside": inside.tolist()}))
+         "inside": inside.tolist()}), repeats)
     out["encode: orjson from numpy"] = best(lambda: orjson.dumps(
         {"kxx": k[0], "kyy": k[1], "kxy": k[2], "inside": inside},
-        option=orjson.OPT_SERIALIZE_NUMPY))
+        option=orjson.OPT_SERIALIZE_NUMPY), repeats)
     return out
 
 
@@ -82,7 +83,7 @@ def handler(n: int = 1280, calls: int = 1000) -> dict:
         async def send(message):
             return None
 
-        for _ in range(100):
+        for _ in range(min(100, calls)):
             await app(scope, receive, send)
         out = {}
         for label, pause in (("hot", 0.0), ("after a 1 ms pause", 0.001)):
@@ -99,14 +100,18 @@ def handler(n: int = 1280, calls: int = 1000) -> dict:
     return asyncio.run(run())
 
 
-def main() -> None:
-    print("10^5 items, fastest of 7 (ms):")
-    for name, ms in parsers().items():
-        print(f"  {name:<40} {ms:8.1f}")
-    print("handler, 1 280 binary items, median (µs):")
-    for name, us in handler().items():
-        print(f"  {name:<40} {us:8.0f}")
+def measure(items: int = 100_000, repeats: int = 7, batch: int = 1280,
+            calls: int = 1000) -> str:
+    lines = [f"In-process, one thread; {items} items, fastest of {repeats}:", "",
+             "| parser or encoder | ms |", "|---|---|"]
+    lines += [f"| {name} | {ms:.1f} |" for name, ms in parsers(items, repeats).items()]
+    lines += ["", f"The conductivity route's handler on a binary batch of {batch} items, "
+              f"median of {calls} calls:", "", "| calls | µs |", "|---|---|"]
+    lines += [f"| {name} | {us:.0f} |" for name, us in handler(batch, calls).items()]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("serve-hot-path")

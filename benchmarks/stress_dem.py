@@ -15,17 +15,16 @@ and the frozen-network heat solver, each pushed to where it refuses or breaks.
    0 K, implicit Euler and BDF2 at dt 10⁻² … 10⁴ s (50 steps each): every disk temperature
    must stay in [0, 100] K (the network's maximum principle).
 
-    python benchmarks/stress_dem.py --write     # ~1 min
+    python benchmarks/suite.py stress-dem --write     # ~1 min
 """
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from pathlib import Path
 
 import numpy as np
-from _tables import replace_section
+from _tables import command
 
 from grainheat.services.dem.contact_laws import pair_stiffness
 from grainheat.services.dem.driver import DemSimulation, SimulationError
@@ -56,10 +55,11 @@ def _rattling_box(rng, n=40):
     return x, r, rng.normal(0, 0.5, (n, 2)), rng.normal(0, 20.0, n)
 
 
-def time_step_sweep() -> list[dict]:
+def time_step_sweep(fractions: tuple[float, ...] = FRACTIONS,
+                    physical: int = PHYSICAL_TIME_STEPS) -> list[dict]:
     material = Material(damping=0.0, friction_angle=0.0)
     rows = []
-    for fraction in FRACTIONS:
+    for fraction in fractions:
         rng = np.random.default_rng(0)
         x, r, v, w = _rattling_box(rng)
         q = Particles.at_rest(x, r, material.density)
@@ -74,7 +74,7 @@ def time_step_sweep() -> list[dict]:
             rows.append({**row, "outcome": "refused", "message": str(err)})
             continue
         e0 = sim.energy()["total"]
-        steps = int(round(PHYSICAL_TIME_STEPS / fraction))
+        steps = int(round(physical / fraction))
         drift, done = 0.0, 0
         try:
             while done < steps:
@@ -88,14 +88,15 @@ def time_step_sweep() -> list[dict]:
     return rows
 
 
-def wall_speed_sweep() -> list[dict]:
+def wall_speed_sweep(factors: tuple[float, ...] = SPEED_FACTORS,
+                     seeds: tuple[int, ...] = SEEDS, particles: int = 200) -> list[dict]:
     from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
 
     rows = []
     base = SizeDistribution().r_mean  # m/s: the method's speed, the mean radius per second
-    for factor in SPEED_FACTORS:
-        for seed in SEEDS:
-            spec = RveSpec(particles=200, porosity=0.14, ratio=1.0, seed=seed,
+    for factor in factors:
+        for seed in seeds:
+            spec = RveSpec(particles=particles, porosity=0.14, ratio=1.0, seed=seed,
                            protocol=ProtocolSettings(approach_speed=None,
                                                      wall_speed=factor * base))
             t0 = time.perf_counter()
@@ -119,13 +120,13 @@ def wall_speed_sweep() -> list[dict]:
     return rows
 
 
-def overlap_sweep() -> list[dict]:
+def overlap_sweep(overlaps: tuple[float, ...] = OVERLAPS) -> list[dict]:
     material = Material(damping=0.0, friction_angle=0.0)
     r = 0.004
     m = material.density * math.pi * r * r
     s_n = pair_stiffness(material.young_modulus, r, r)
     rows = []
-    for target in OVERLAPS:
+    for target in overlaps:
         v = target * r * math.sqrt(s_n / (0.5 * m))  # closing speed, m/s
         q = Particles.at_rest(np.array([[-r, 0.0], [r, 0.0]]), np.array([r, r]),
                               material.density)
@@ -146,12 +147,12 @@ def overlap_sweep() -> list[dict]:
     return rows
 
 
-def heat_sweep() -> list[dict]:
+def heat_sweep(dts: tuple[float, ...] = HEAT_DTS, particles: int = 200) -> list[dict]:
     from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
     from grainheat.services.rve.heating import active_disks
     from grainheat.services.rve.protocol import RveSpec, run_rve
 
-    res = run_rve(RveSpec(particles=200, porosity=0.14, seed=1))
+    res = run_rve(RveSpec(particles=particles, porosity=0.14, seed=1))
     material = res.spec.material
     mass = material.density * math.pi * res.radius**2
     wall_t = np.array([0.0, 0.0, 100.0, 0.0])
@@ -163,7 +164,7 @@ def heat_sweep() -> list[dict]:
     active = active_disks(graph)
     rows = []
     for scheme in FrozenNetwork.SCHEMES:
-        for dt in HEAT_DTS:
+        for dt in dts:
             lo, hi = [np.inf], [-np.inf]
 
             def observe(step, state, lo=lo, hi=hi):
@@ -178,10 +179,15 @@ def heat_sweep() -> list[dict]:
     return rows
 
 
-def campaign() -> dict:
+def campaign(fractions: tuple[float, ...] = FRACTIONS, physical: int = PHYSICAL_TIME_STEPS,
+             factors: tuple[float, ...] = SPEED_FACTORS, seeds: tuple[int, ...] = SEEDS,
+             particles: int = 200, overlaps: tuple[float, ...] = OVERLAPS,
+             heat_dts: tuple[float, ...] = HEAT_DTS) -> dict:
     t0 = time.perf_counter()
-    out = {"time_step": time_step_sweep(), "wall_speed": wall_speed_sweep(),
-           "overlap": overlap_sweep(), "heat": heat_sweep()}
+    out: dict = {"time_step": time_step_sweep(fractions, physical),
+                 "wall_speed": wall_speed_sweep(factors, seeds, particles),
+                 "overlap": overlap_sweep(overlaps), "heat": heat_sweep(heat_dts, particles),
+                 "physical": physical, "particles": particles, "seeds": len(seeds)}
     out["wall_time_s"] = time.perf_counter() - t0
     return out
 
@@ -211,7 +217,8 @@ def figure(result: dict, path: Path) -> None:
     ax[0, 1].semilogx([r["factor"] for r in ws], [r["max_overlap"] for r in ws], "s",
                       label="largest overlap / r")
     ax[0, 1].set_xlabel("wall speed / the method's (5 mm/s)")
-    ax[0, 1].set_title("wall speed: 200-disk RVEs to 14 %, 3 seeds", fontsize=10)
+    ax[0, 1].set_title(f"wall speed: {result['particles']}-disk RVEs to 14 %, "
+                       f"{result['seeds']} seeds", fontsize=10)
     ax[0, 1].legend(fontsize=8)
     ov = result["overlap"]
     ax[1, 0].plot([r["target"] for r in ov], [r["peak_overlap"] for r in ov], "o-",
@@ -273,11 +280,14 @@ def document(result: dict) -> str:
             by_speed.setdefault(r["factor"], []).append(r["k_mean"])
     k1 = np.mean(by_speed.get(1.0, [np.nan]))
     shifts = {f: 100 * (np.mean(v) / k1 - 1) for f, v in by_speed.items()}
-    scatter = 100 * np.std(by_speed.get(1.0, [np.nan]), ddof=1) / k1 / math.sqrt(len(SEEDS))
+    base = by_speed.get(1.0, [])
+    scatter = (100 * np.std(base, ddof=1) / k1 / math.sqrt(len(base)) if len(base) > 1
+               else math.nan)
     failed_speeds = sorted({r["factor"] for r in result["wall_speed"] if r["outcome"] != "ran"})
     ov = result["overlap"]
     tripped = [r["target"] for r in ov if r["outcome"] != "ran"]
-    worst_e = max(abs(r["restitution"] - 1) for r in ov if r["restitution"] is not None)
+    worst_e = max((abs(r["restitution"] - 1) for r in ov if r["restitution"] is not None),
+                  default=math.nan)
     heat_ok = all(r["below_k"] <= 1e-9 and r["above_k"] <= 1e-9 for r in result["heat"]
                   if r["scheme"] == "euler")
     bdf_out = max(max(r["below_k"], r["above_k"]) for r in result["heat"]
@@ -285,10 +295,10 @@ def document(result: dict) -> str:
     verdict = (
         f"steps above the critical one are refused ({', '.join(f'{f:g}' for f in refused)} ×); "
         + (f"the energy guard stops {', '.join(f'{f:g}' for f in guard)} ×; " if guard else "")
-        + f"at the default 0.1 × the energy drifts by at most {max(small):.1e}; "
+        + f"at the default 0.1 × the energy drifts by at most {max(small, default=math.nan):.1e}; "
         f"wall speeds up to {max(by_speed):g} × give K̃ within "
         f"{max(abs(s) for s in shifts.values()):.1f} % of the method's speed (the standard "
-        f"error of its own {len(SEEDS)} seeds: {scatter:.1f} %)"
+        f"error of its own {len(base)} seeds: {scatter:.1f} %)"
         + (f" (refused at {', '.join(f'{f:g}' for f in failed_speeds)} ×)" if failed_speeds
            else "")
         + f"; the overlap guard trips exactly above 0.6 r "
@@ -297,31 +307,34 @@ def document(result: dict) -> str:
         f"{'stays in [0, 100] K at every dt up to 10⁴ s' if heat_ok else '**leaves [0, 100] K**'}"
         f", BDF2 leaves it by up to {bdf_out:.2g} K.")
     return "\n".join([
-        f"Regenerate: `cd benchmarks && ../.venv/bin/python stress_dem.py --write` (about "
-        f"{result['wall_time_s']:.0f} s).", "",
+        f"Regenerate: `{command('stress-dem')}` (about {result['wall_time_s']:.0f} s).", "",
         "Four sweeps, each to where the engine refuses or breaks (the script's docstring has "
         "the set-ups).", "", "![DEM stress](figures/stress_dem.png)", "",
         f"**Verdict:** {verdict}", "",
-        f"Time step: 40 frictionless undamped disks in a fixed box, {PHYSICAL_TIME_STEPS} "
+        f"Time step: 40 frictionless undamped disks in a fixed box, {result['physical']} "
         "critical steps of physical time at each fraction:", "", *trows, "",
-        "Wall speed: 200-disk RVEs to a target of 14 %, the method's protocol at a multiple "
+        f"Wall speed: {result['particles']}-disk RVEs to a target of 14 %, the method's "
+        "protocol at a multiple "
         "of its speed (no fast approach):", "", *wrows, "",
         "Overlap guard: two equal disks (r = 4 mm) head on, undamped, frictionless:", "",
         *orows, "",
-        "Frozen-network heat on a 200-disk RVE's contacts, bottom wall 100 K, 50 steps:", "",
+        f"Frozen-network heat on a {result['particles']}-disk RVE's contacts, bottom wall "
+        "100 K, 50 steps:", "",
         *hrows, ""])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
-    result = campaign()
-    print(document(result))
-    if args.write:
-        figure(result, ROOT / "docs" / "figures" / "stress_dem.png")
-        replace_section(ROOT / "docs" / "benchmarks.md", "stress-dem", document(result))
+def measure(figures: Path | None = None, fractions: tuple[float, ...] = FRACTIONS,
+            physical: int = PHYSICAL_TIME_STEPS, factors: tuple[float, ...] = SPEED_FACTORS,
+            seeds: tuple[int, ...] = SEEDS, particles: int = 200,
+            overlaps: tuple[float, ...] = OVERLAPS,
+            heat_dts: tuple[float, ...] = HEAT_DTS) -> str:
+    result = campaign(fractions, physical, factors, seeds, particles, overlaps, heat_dts)
+    if figures is not None:
+        figure(result, figures / "stress_dem.png")
+    return document(result)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("stress-dem")

@@ -14,25 +14,18 @@ end, the mean at every step) and the solver's warnings:
 3. diagonal anisotropy Kxx/Kyy from 1 to 10³ (Kyy = 2.6), Euler at dt = 100 s;
 4. full tensors Kxx = Kyy = 26, Kxy = ρ·26 with ρ → 1 (|Kxy| → √(Kxx Kyy)), Euler at dt = 100 s.
 
-    python benchmarks/stress_fvm.py --write     # ~5 s
+    python benchmarks/suite.py stress-fvm --write     # ~5 s
 """
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
 import numpy as np
-from _tables import replace_section
+from _tables import command
 
-from grainheat.clients.fvm.scene import (
-    ConductivitySpec,
-    DomainSpec,
-    GridSpec,
-    TimeSpec,
-    load_scene,
-    run_scene,
-)
+from grainheat.clients.fvm.scene import ConductivitySpec, DomainSpec, GridSpec, TimeSpec, load_scene
+from grainheat.clients.fvm.simulation import run_scene
 from grainheat.clients.scenes.validation.scene import BASE_SCENE
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,13 +42,13 @@ K_ANISO = 2.6  # W/(m·K), Kyy of the anisotropy sweep (Kxx up to 2 600)
 UNDERSHOOT_FLOOR = 1e-16  # K, plotted in place of none on the log axes
 
 
-def run(kxx, kyy, kxy=0.0, dt=100.0, scheme="euler", steps=50) -> dict:
+def run(kxx, kyy, kxy=0.0, dt=100.0, scheme="euler", steps=50, n=N) -> dict:
     """One run of the box; returns the excursions below 0 K and above 100 K (K, ≥ 0), the
     solver's maximum-principle verdict and warnings, and the wall time (s)."""
     base, folder = load_scene(BASE_SCENE)
     end = dt * steps
     scene = base.model_copy(update={
-        "domain": DomainSpec(lx=SIDE, ly=SIDE), "grid": GridSpec(nx=N, ny=N),
+        "domain": DomainSpec(lx=SIDE, ly=SIDE), "grid": GridSpec(nx=n, ny=n),
         "conductivity": ConductivitySpec(provider="field", kxx=kxx, kyy=kyy, kxy=kxy),
         "time": TimeSpec(dt=dt, end=end, scheme=scheme),
         "output": {"times": [end * k / 10 for k in range(1, 11)]},
@@ -68,7 +61,7 @@ def run(kxx, kyy, kxy=0.0, dt=100.0, scheme="euler", steps=50) -> dict:
             "final_mean_k": r["final_mean_temperature_k"], "wall_time_s": r["wall_time_s"]}
 
 
-def layered_flux(contrast: float) -> dict:
+def layered_flux(contrast: float, n: int = N) -> dict:
     """Steady flux (W/m) through N horizontal layers of alternating k (K_LOW, K_LOW·contrast)
     between 100 K at the bottom and 0 K at the top, against the series resistances
     q = ΔT W / Σ (h_i / k_i) (exact for the two-point flux on this grid)."""
@@ -76,38 +69,42 @@ def layered_flux(contrast: float) -> dict:
     from grainheat.clients.fvm.operators import BoundaryCondition
     from grainheat.clients.fvm.solver import solve_steady
 
-    grid = Grid.uniform(SIDE, SIDE, N, N)
-    k_row = np.where(np.arange(N) % 2 == 0, K_LOW, K_LOW * contrast)
-    k = np.repeat(k_row, N)
+    grid = Grid.uniform(SIDE, SIDE, n, n)
+    k_row = np.where(np.arange(n) % 2 == 0, K_LOW, K_LOW * contrast)
+    k = np.repeat(k_row, n)
     cells = np.column_stack([k, k, np.zeros_like(k)])
     bcs = {"left": BoundaryCondition(), "right": BoundaryCondition(),
            "bottom": BoundaryCondition("temperature", 100.0),
            "top": BoundaryCondition("temperature", 0.0)}
     t = solve_steady(grid, cells, bcs)
-    h = SIDE / N
-    q_fvm = float(np.sum(grid.dx * k[:N] * (100.0 - t[:N]) / (0.5 * h)))
+    h = SIDE / n
+    q_fvm = float(np.sum(grid.dx * k[:n] * (100.0 - t[:n]) / (0.5 * h)))
     q_exact = 100.0 * SIDE / float(np.sum(h / k_row))
     return {"contrast": contrast, "flux_w_per_m": q_fvm, "exact_w_per_m": q_exact,
             "relative_error": abs(q_fvm / q_exact - 1.0),
             "bounded": bool(t.min() >= -1e-9 and t.max() <= 100.0 + 1e-9)}
 
 
-def campaign() -> dict:
+def campaign(n: int = N, steps: int = 50, dts: tuple[float, ...] = DTS,
+             contrasts: tuple[float, ...] = CONTRASTS,
+             anisotropy: tuple[float, ...] = ANISOTROPY, rho: tuple[float, ...] = RHO) -> dict:
     t0 = time.perf_counter()
-    out: dict = {"dt": [], "contrast": [], "layers": [], "anisotropy": [], "kxy": []}
+    out: dict = {"dt": [], "contrast": [], "layers": [], "anisotropy": [], "kxy": [],
+                 "n": n, "steps": steps, "rho_max": max(rho)}
     for scheme in SCHEMES:
-        for dt in DTS:
-            out["dt"].append({"scheme": scheme, "dt_s": dt, **run(K0, K0, dt=dt, scheme=scheme)})
+        for dt in dts:
+            out["dt"].append({"scheme": scheme, "dt_s": dt,
+                              **run(K0, K0, dt=dt, scheme=scheme, steps=steps, n=n)})
     rng = np.random.default_rng(0)
-    phase = rng.random((N, N)) < 0.5
-    for c in CONTRASTS:
+    phase = rng.random((n, n)) < 0.5
+    for c in contrasts:
         table = np.where(phase, K_LOW * c, K_LOW).tolist()
-        out["contrast"].append({"contrast": c, **run(table, table)})
-        out["layers"].append(layered_flux(c))
-    for a in ANISOTROPY:
-        out["anisotropy"].append({"ratio": a, **run(K_ANISO * a, K_ANISO)})
-    for rho in RHO:
-        out["kxy"].append({"rho": rho, **run(K0, K0, rho * K0)})
+        out["contrast"].append({"contrast": c, **run(table, table, steps=steps, n=n)})
+        out["layers"].append(layered_flux(c, n))
+    for a in anisotropy:
+        out["anisotropy"].append({"ratio": a, **run(K_ANISO * a, K_ANISO, steps=steps, n=n)})
+    for r in rho:
+        out["kxy"].append({"rho": r, **run(K0, K0, r * K0, steps=steps, n=n)})
     out["wall_time_s"] = time.perf_counter() - t0
     return out
 
@@ -130,7 +127,7 @@ def figure(result: dict, path: Path) -> None:
                         marker=marker, label=scheme)
     ax[0, 0].set_xlabel("dt (s)")
     ax[0, 0].set_ylabel("largest excursion outside [0, 100] K (K)")
-    ax[0, 0].set_title("time step (50 steps, k = 26)", fontsize=10)
+    ax[0, 0].set_title(f"time step ({result['steps']} steps, k = 26)", fontsize=10)
     ax[0, 0].legend(fontsize=8)
     c = result["contrast"]
     ax[0, 1].loglog([r["contrast"] for r in c],
@@ -159,7 +156,8 @@ def figure(result: dict, path: Path) -> None:
     ax[1, 1].legend(fontsize=8)
     for a_ in ax.ravel():
         a_.axhline(UNDERSHOOT_FLOOR, color="grey", lw=0.6, ls=":")
-    fig.suptitle(f"FVM stress, {N} × {N} cells: points on the dotted line stayed in bounds "
+    fig.suptitle(f"FVM stress, {result['n']} × {result['n']} cells: points on the dotted line "
+                 "stayed in bounds "
                  "to round-off", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -221,15 +219,16 @@ def document(result: dict) -> str:
            f"{min(r['dt_s'] for r in bdf_bad):g} s (reported)" if bdf_bad else "stays bounded")
         + "; a full tensor undershoots from ρ = "
         + (f"{min(r['rho'] for r in kxy_bad):g} (up to "
-           f"{max(r['undershoot_k'] for r in kxy_bad):.2g} K at ρ = {RHO[-1]:g}); the solver "
+           f"{max(r['undershoot_k'] for r in kxy_bad):.2g} K at ρ = {result['rho_max']:g}); "
+           "the solver "
            "warns of the non-monotone cells and reports the failed bounds"
            if kxy_bad else "— never")
         + f"; the layered steady flux matches the series formula to "
           f"{max(r['relative_error'] for r in result['layers']):.0e} up to contrast 10⁸.")
     return "\n".join([
-        f"Regenerate: `cd benchmarks && ../.venv/bin/python stress_fvm.py --write` (about "
-        f"{result['wall_time_s']:.0f} s).", "",
-        f"A {SIDE} m square on {N} × {N} cells, T₀ = 0 K, the bottom at 100 K, the other sides "
+        f"Regenerate: `{command('stress-fvm')}` (about {result['wall_time_s']:.0f} s).", "",
+        f"A {SIDE} m square on {result['n']} × {result['n']} cells, T₀ = 0 K, the bottom at "
+        "100 K, the other sides "
         "insulated: every exact temperature lies in [0, 100] K. Excursions are over every "
         "recorded field (the mean at every step, every cell at ten output times). The solver's "
         "own check (`maximum_principle` in every `fvm run` JSON) is guaranteed to hold only "
@@ -237,23 +236,23 @@ def document(result: dict) -> str:
         "failure is a warning.", "",
         "![FVM stress](figures/stress_fvm.png)", "",
         f"**Verdict:** {verdict}", "",
-        "Time step (k = 26 W/(m·K), 50 steps):", "", *rows, "",
+        f"Time step (k = 26 W/(m·K), {result['steps']} steps):", "", *rows, "",
         f"Contrast: a random two-phase map ({K_LOW:g} W/(m·K) and contrast × that) and, for "
         "the steady flux, horizontal layers of alternating k between 100 K and 0 K:", "",
         *crows, "", "Diagonal anisotropy (Kyy = 2.6 W/(m·K)):", "", *arows, "",
         "Full tensors (Kxx = Kyy = 26):", "", *krows, ""])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
-    result = campaign()
-    print(document(result))
-    if args.write:
-        figure(result, ROOT / "docs" / "figures" / "stress_fvm.png")
-        replace_section(ROOT / "docs" / "benchmarks.md", "stress-fvm", document(result))
+def measure(figures: Path | None = None, n: int = N, steps: int = 50,
+            dts: tuple[float, ...] = DTS, contrasts: tuple[float, ...] = CONTRASTS,
+            anisotropy: tuple[float, ...] = ANISOTROPY, rho: tuple[float, ...] = RHO) -> str:
+    result = campaign(n, steps, dts, contrasts, anisotropy, rho)
+    if figures is not None:
+        figure(result, figures / "stress_fvm.png")
+    return document(result)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("stress-fvm")

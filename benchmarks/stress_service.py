@@ -14,11 +14,10 @@ samples the server's RSS (VmRSS of ``/proc/<pid>/status``) every 0.5 s.
 Printed: a JSON summary. ``--write``: ``docs/figures/stress_service.png`` and the section
 "stress-service" of ``docs/benchmarks.md``.
 
-    cd benchmarks && ../.venv/bin/python stress_service.py --write     # ~70 s
+    python benchmarks/suite.py stress-service --write     # ~70 s
 """
 from __future__ import annotations
 
-import argparse
 import json
 import multiprocessing
 import queue
@@ -29,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import orjson
-from _tables import replace_section
+from _tables import command
 
 ROOT = Path(__file__).resolve().parents[1]
 PATH = "/v1/conductivity"
@@ -147,11 +146,11 @@ def physical(kind: int, body: bytes, n: int) -> bool:
 
 
 def client(seed: int, port: int, hull: list, bad_share: float, start_at: float,
-           stop_at: float, results) -> None:
+           stop_at: float, results, pool_size: int = POOL) -> None:
     """One load client: requests back to back from ``start_at`` to ``stop_at`` (epoch s); puts
     an array of rows (start s since ``start_at``, latency s, status or outcome, kind index)."""
     rng = np.random.default_rng(seed)
-    pool = [good_request(rng, np.asarray(hull)) for _ in range(POOL)]
+    pool = [good_request(rng, np.asarray(hull)) for _ in range(pool_size)]
     bad = [(len(GOOD) + i, request) for i, (_, request) in enumerate(BAD.values())]
     rows, sock = [], None
     time.sleep(max(0.0, start_at - time.time()))
@@ -160,7 +159,7 @@ def client(seed: int, port: int, hull: list, bad_share: float, start_at: float,
             kind, request = bad[rng.integers(len(bad))]
             n = 0
         else:
-            kind, n, request = pool[rng.integers(POOL)]
+            kind, n, request = pool[rng.integers(pool_size)]
         t0 = time.perf_counter()
         try:
             if sock is None:
@@ -199,7 +198,8 @@ def drain(stream, lines: list) -> None:
         lines.append(line.rstrip())
 
 
-def run(seconds: float, clients: int, bad_share: float) -> dict:
+def run(seconds: float, clients: int, bad_share: float, spawn_s: float = SPAWN_S,
+        pool: int = POOL) -> dict:
     import httpx
 
     from grainheat.services.inference.launch import start_service, stop_service
@@ -216,13 +216,14 @@ def run(seconds: float, clients: int, bad_share: float) -> dict:
         hull = httpx.get(url + "/v1/model", timeout=10).json()["validity"]["hull"]
         context = multiprocessing.get_context("spawn")
         results = context.Queue()
-        start_at = time.time() + SPAWN_S
+        start_at = time.time() + spawn_s
         stop_at = start_at + seconds
         sampler = threading.Thread(target=sample_rss, args=(proc.pid, start_at, stop, rss))
         sampler.start()
         port = int(url.rsplit(":", 1)[1])
         procs = [context.Process(target=client, args=(i, port, hull, bad_share, start_at,
-                                                      stop_at, results)) for i in range(clients)]
+                                                      stop_at, results, pool))
+                 for i in range(clients)]
         for p in procs:
             p.start()
         parts = []
@@ -388,7 +389,7 @@ def figure(s: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def document(s: dict, command: str) -> str:
+def document(s: dict, regenerate: str) -> str:
     rows = ["| kind | requests | statuses seen | expected | median (ms) |",
             "|---|---|---|---|---|"]
     for name, k in s["by_kind"].items():
@@ -406,7 +407,7 @@ def document(s: dict, command: str) -> str:
         lat.append(f"| {name} | {cells} | {p['requests']} |")
     m = s["rss"]
     return "\n".join([
-        f"Regenerate: `cd benchmarks && {command}` (about {s['wall_time_s']:.0f} s)", "",
+        f"Regenerate: `{regenerate}` (about {s['wall_time_s']:.0f} s)", "",
         f"The real service (`grainheat serve`, the shipped model) on loopback and {s['clients']} "
         f"client processes sending requests back to back on keep-alive raw sockets for "
         f"{s['seconds']:g} s: good requests (JSON or binary, 1–1 280 items inside the validity "
@@ -424,25 +425,21 @@ def document(s: dict, command: str) -> str:
         f"**Verdict:** {s['verdict']}"])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0, help="load duration, s")
-    parser.add_argument("--clients", type=int, default=4, help="client processes")
-    parser.add_argument("--bad-share", type=float, default=0.2,
-                        help="probability that a request is a bad input")
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
-    s = run(args.seconds, args.clients, args.bad_share)
-    shown = {**s, "rss": {k: v for k, v in s["rss"].items() if k != "samples"}}
-    print(json.dumps(shown, indent=1, default=float))
-    if args.write:
-        figure(s, ROOT / "docs" / "figures" / "stress_service.png")
-        flags = "".join(f" --{k.replace('_', '-')} {getattr(args, k):g}"
-                        for k, d in (("seconds", 60.0), ("clients", 4), ("bad_share", 0.2))
-                        if getattr(args, k) != d)
-        command = f"../.venv/bin/python stress_service.py{flags} --write"
-        replace_section(ROOT / "docs" / "benchmarks.md", "stress-service", document(s, command))
+def measure(figures: Path | None = None, seconds: float = 60.0, clients: int = 4,
+            bad_share: float = 0.2, spawn_s: float = SPAWN_S, pool: int = POOL) -> str:
+    """``seconds`` of load by ``clients`` processes, ``bad_share`` of them bad inputs; the
+    clients start together ``spawn_s`` after they are spawned, each with ``pool`` good
+    requests built before."""
+    s = run(seconds, clients, bad_share, spawn_s, pool)
+    if figures is not None:
+        figure(s, figures / "stress_service.png")
+    flags = "".join(f" --{k.replace('_', '-')} {v:g}" for k, v, d in
+                    (("seconds", seconds, 60.0), ("clients", clients, 4),
+                     ("bad_share", bad_share, 0.2)) if v != d)
+    return document(s, command("stress-service") + flags)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("stress-service")

@@ -8,18 +8,17 @@ request per ray, and point by point where it refuses the batch (422). Units: η 
 dimensionless; k = 100 W/(m·K); K̃ = K / k is dimensionless; s, the distance along a ray, is
 in units of the distance from the centroid to the boundary (s = 1 is the boundary).
 
-    cd benchmarks && ../.venv/bin/python stress_surrogate.py --write
+    python benchmarks/suite.py stress-surrogate --write
 """
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from _tables import replace_section
+from _tables import command
 
 from grainheat.clients.api.client import ApiError, ConductivityClient
 from grainheat.services.contracts.card import ValidityRegion
@@ -28,7 +27,6 @@ from grainheat.services.inference.registry import choose_model
 from grainheat.services.inference.surrogate import MODES, Surrogate
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURE = ROOT / "docs" / "figures" / "stress_surrogate.png"
 K = 100.0  # material conductivity sent with every item, W/(m·K)
 RAYS, REACH, POINTS = 8, 3.0, 61  # s = 0, 0.05, …, 3
 JUMP = 3.0  # a step across the boundary above JUMP × its neighbours' counts as a jump
@@ -45,23 +43,29 @@ def centroid(hull: np.ndarray) -> np.ndarray:
     return np.array([np.sum((x + x1) * cross), np.sum((y + y1) * cross)]) / (3 * np.sum(cross))
 
 
-def cast_rays(region: ValidityRegion) -> list[dict]:
+def ray_name(angle: int) -> str:
+    """The ray's direction in words ("+η −f"), or its angle."""
+    return NAMES.get(angle, f"{angle}°")
+
+
+def cast_rays(region: ValidityRegion, rays: int = RAYS, reach: float = REACH,
+              points: int = POINTS) -> list[dict]:
     """Per ray: angle (degrees, in the scaled plane), s [m] and the (η, f) points [m, 2],
     cut before the first non-physical point."""
     start = centroid(region.hull)
     normal, offset = region.half_planes(0.0)
-    s = np.linspace(0.0, REACH, POINTS)
-    rays = []
-    for angle in range(0, 360, 360 // RAYS):
+    s = np.linspace(0.0, reach, points)
+    out = []
+    for angle in range(0, 360, 360 // rays):
         theta = math.radians(angle)
         direction = (region.box_max - region.box_min) * [math.cos(theta), math.sin(theta)]
         rate = normal @ direction  # < 0 on the edges the ray leaves through
         exit_t = np.min((normal @ start - offset)[rate < 0] / -rate[rate < 0])
-        points = start + np.outer(s * exit_t, direction)
-        physical = (points[:, 0] > 0) & (points[:, 0] < 1) & (np.abs(points[:, 1]) <= 1)
+        where = start + np.outer(s * exit_t, direction)
+        physical = (where[:, 0] > 0) & (where[:, 0] < 1) & (np.abs(where[:, 1]) <= 1)
         m = len(s) if physical.all() else int(np.argmin(physical))
-        rays.append({"angle": angle, "s": s[:m], "points": points[:m]})
-    return rays
+        out.append({"angle": angle, "s": s[:m], "points": where[:m]})
+    return out
 
 
 def _answer(client: ConductivityClient, points: np.ndarray, policy: str):
@@ -82,8 +86,9 @@ def query(client: ConductivityClient, points: np.ndarray, policy: str) -> dict:
         if err.status != 422:
             raise
     m = len(points)
-    out = {"kt": np.full((m, 2), np.nan), "kxy": np.zeros(m), "inside": np.zeros(m, bool),
-           "refused": np.zeros(m, bool), "reasons": set()}
+    out: dict[str, Any] = {"kt": np.full((m, 2), np.nan), "kxy": np.zeros(m),
+                           "inside": np.zeros(m, bool), "refused": np.zeros(m, bool),
+                           "reasons": set()}
     for i in range(m):  # one by one, so that each point's outcome is known
         try:
             out["kt"][i], out["kxy"][i], out["inside"][i] = (
@@ -178,7 +183,7 @@ def verdict_part(policy: str, t: dict, checks: dict, hull: tuple, rays: list[dic
     if t["bad"]:
         parts.append(f"BUG: {t['bad']} answers ≤ 0 or non-finite without a refusal")
     elif t["min"] < hull[0] - 1e-4 or t["max"] > hull[1] + 1e-4:
-        ray = NAMES[rays[t["min_ray"]]["angle"]]
+        ray = ray_name(rays[t["min_ray"]]["angle"])
         parts.append(f"positive and finite but beyond the network's range over the hull "
                      f"({hull[0]:.3f} to {hull[1]:.3f}): K̃ {t['min']:.3f} to {t['max']:.3f}, "
                      f"the least at s = {t['min_s']:.2f} on the {ray} ray")
@@ -218,14 +223,14 @@ def table(policy: str, rays: list[dict], rows: list[dict], t: dict) -> list[str]
         return "n/a (refused)" if math.isnan(ratio) else ("yes" if ratio <= JUMP else "NO")
 
     for ray, r in zip(rays, rows):
-        lines.append(row(f"{ray['angle']}° ({NAMES[ray['angle']]})", r, f"{r['reach']:.2f}",
+        lines.append(row(f"{ray['angle']}° ({ray_name(ray['angle'])})", r, f"{r['reach']:.2f}",
                          cont(r["boundary_ratio"])))
     lines.append(row("**all**", t, "", "n/a (refused)" if math.isnan(t["boundary_ratio"])
                      else ("yes" if not t["jumps"] else f"NO on {t['jumps']} rays")))
     return lines
 
 
-def figure(rays: list[dict], results: dict) -> None:
+def figure(rays: list[dict], results: dict, path: Path) -> None:
     """K̃xx and K̃yy against s, one row per policy; refused points as × at the network's
     own value."""
     import matplotlib
@@ -235,14 +240,14 @@ def figure(rays: list[dict], results: dict) -> None:
 
     fig, axes = plt.subplots(len(results), 2, figsize=(11, 3.1 * len(results)), sharex=True,
                              squeeze=False)
-    colours = plt.get_cmap("tab10").colors
+    colours = [plt.get_cmap("tab10")(i) for i in range(10)]
     for row, (policy, per_ray) in enumerate(results.items()):
         for col, name in enumerate(("K̃xx", "K̃yy")):
             ax = axes[row, col]
             for i, (ray, res) in enumerate(zip(rays, per_ray)):
                 c = colours[i % len(colours)]
                 ax.plot(ray["s"], res["kt"][:, col], ".-", ms=3, lw=1, color=c,
-                        label=f"{ray['angle']}° ({NAMES[ray['angle']]})")
+                        label=f"{ray['angle']}° ({ray_name(ray['angle'])})")
                 r = res["refused"]
                 ax.plot(ray["s"][r], res["raw"][r, col], "x", ms=4, color=c, alpha=0.6)
             ax.axvline(1.0, color="k", lw=0.8, ls="--")
@@ -251,19 +256,18 @@ def figure(rays: list[dict], results: dict) -> None:
             ax.set_ylabel(f"{name} (K/k)")
     for ax in axes[-1]:
         ax.set_xlabel("s, distance from the centroid / distance to the hull boundary")
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=RAYS,
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=len(rays),
                fontsize=8, title="ray (angle in the scaled plane); × refused (422), drawn at "
                "the network's own value", title_fontsize=8)
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    FIGURE.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(FIGURE, dpi=110)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
+def measure(figures: Path | None = None, rays: int = RAYS, points: int = POINTS,
+            reach: float = REACH) -> str:
+    """``rays`` rays of ``points`` points each from s = 0 to ``reach``."""
     t0 = time.perf_counter()
     model = choose_model(None, None)
     proc, url = start_service(model)
@@ -271,8 +275,8 @@ def main() -> None:
         with ConductivityClient(url) as client:
             card = client.model()
             region = ValidityRegion.from_card(card)
-            rays = cast_rays(region)
-            results = {p: [query(client, ray["points"], p) for ray in rays] for p in MODES}
+            cast = cast_rays(region, rays, reach, points)
+            results = {p: [query(client, ray["points"], p) for ray in cast] for p in MODES}
     finally:
         stop_service(proc)
 
@@ -284,11 +288,11 @@ def main() -> None:
                "centroid": (centroid(region.hull).round(6) + 0.0).tolist(),
                "hull_range": hull, "k_W_per_mK": K,
                "rays": [{"angle_deg": r["angle"], "reach_s": float(r["s"][-1]),
-                         "points": len(r["s"])} for r in rays], "policies": {}}
+                         "points": len(r["s"])} for r in cast], "policies": {}}
     body_tables, clauses = [], []
     for policy, per_ray in results.items():
         rows, refusal_ok, deviation, kxy = [], True, 0.0, 0.0
-        for ray, res in zip(rays, per_ray):
+        for ray, res in zip(cast, per_ray):
             p = ray["points"]
             inside = region.contains(p)
             res["raw"] = local.dimensionless(p[:, 0], p[:, 1])
@@ -307,27 +311,22 @@ def main() -> None:
                   "max_abs_kxy": kxy,
                   "reasons": sorted(set().union(*(r["reasons"] for r in per_ray)))}
         summary["policies"][policy] = {**t, **checks, "rays": rows}
-        body_tables += table(policy, rays, rows, t) + [""]
-        clauses.append(verdict_part(policy, t, checks, hull, rays))
+        body_tables += table(policy, cast, rows, t) + [""]
+        clauses.append(verdict_part(policy, t, checks, hull, cast))
     verdict = "; ".join(clauses) + "."
-    if args.write:
-        figure(rays, results)
+    if figures is not None:
+        figure(cast, results, figures / "stress_surrogate.png")
     seconds = time.perf_counter() - t0
-    summary["seconds"] = round(seconds, 1)
-    summary["verdict"] = verdict
-    summary["bug"] = any(summary["policies"][p]["bad"] for p in MODES)
-    print(json.dumps(summary, indent=1, default=float))
 
-    reaches = ", ".join(f"{r['angle']}° to s = {r['s'][-1]:.2f}" for r in rays
-                        if r["s"][-1] < REACH - 1e-9)
+    reaches = ", ".join(f"{r['angle']}° to s = {r['s'][-1]:.2f}" for r in cast
+                        if r["s"][-1] < reach - 1e-9)
     body = "\n".join([
-        f"Regenerate: `cd benchmarks && ../.venv/bin/python stress_surrogate.py --write` "
-        f"(about {math.ceil(seconds)} s)", "",
+        f"Regenerate: `{command('stress-surrogate')}` (about {math.ceil(seconds)} s)", "",
         f"The shipped model (`{summary['model']}`, sha256 {card['sha256'][:12]}…) served by "
         f"`grainheat serve`. From the centroid of its validity hull (η = "
-        f"{summary['centroid'][0]:.4f}, f = {summary['centroid'][1]:.4f}), {RAYS} rays at "
-        f"even angles in the (η, f) plane scaled by the hull's extent, {POINTS} points from "
-        f"s = 0 to {REACH:g} (s: distance / distance to the hull boundary along the ray), "
+        f"{summary['centroid'][0]:.4f}, f = {summary['centroid'][1]:.4f}), {rays} rays at "
+        f"even angles in the (η, f) plane scaled by the hull's extent, {points} points from "
+        f"s = 0 to {reach:g} (s: distance / distance to the hull boundary along the ray), "
         "stopped before η ≤ 0, η ≥ 1 or |f| > 1"
         + (f" ({reaches})" if reaches else "") + f"; k = {K:g} W/(m·K), K̃ = K/k. One request "
         "per ray and policy, point by point where the batch is refused (422). Answers are "
@@ -336,10 +335,10 @@ def main() -> None:
         "the larger of its neighbouring steps; steps are the larger of |ΔK̃xx|, |ΔK̃yy|.", "",
         "![K̃ along the rays under each policy](figures/stress_surrogate.png)", "",
         *body_tables, f"**Verdict:** {verdict}"])
-    print(body)
-    if args.write:
-        replace_section(ROOT / "docs" / "benchmarks.md", "stress-surrogate", body)
+    return body
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("stress-surrogate")

@@ -4,19 +4,21 @@ Full-size reference packings (13 500 disks) for seeds × slow-phase wall speeds 
 shipped protocol; 0.005 m/s, SPEC.md §3's speed, the mean radius per second), their 10 × 2
 sub-region maps (η, f, Kxx, Kyy), and the RMS differences between maps: same seed, other speed
 (the protocol's effect) against same speed, other seed (the seed-to-seed scatter); and the
-validation scene's errors on each packing. Packings are kept in ``--dir`` and reused.
+validation scene's errors on each packing. Packings are kept in ``directory`` and reused
+(None: a temporary folder, made afresh); fewer ``particles`` shrink the box to keep the
+packing density.
 
-    python benchmarks/validation_protocol.py --write     # about 12 min on one core
+    python benchmarks/suite.py validation-protocol --write   # ~12 min on one core
 """
 from __future__ import annotations
 
-import argparse
 import itertools
+import math
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from _tables import replace_section
 
 from grainheat.clients.scenes.validation.scene import ValidationSettings, run_validation
 from grainheat.services.inference.registry import default_model_path
@@ -30,7 +32,8 @@ from grainheat.services.rve.subregions import homogenize_subregions
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = (1, 2, 3)
-SPEEDS = (0.02, 0.005)
+SPEEDS = (0.02, 0.005)  # m/s: the shipped slow-phase speed first, then the others
+PACKINGS = ROOT / "out" / "validation_protocol"
 QUANTITIES = ("η", "f", "Kxx (W/(m·K))", "Kyy (W/(m·K))")
 
 
@@ -42,20 +45,27 @@ def maps_of(packing) -> np.ndarray:
                      k * m.conductivity[..., 1]])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dir", type=Path, default=ROOT / "out" / "validation_protocol")
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
-    args.dir.mkdir(parents=True, exist_ok=True)
+def measure(particles: int = 13_500, seeds: tuple[int, ...] = SEEDS,
+            speeds: tuple[float, ...] = SPEEDS, directory: Path | None = PACKINGS,
+            t_end: float = 5000.0, checks: bool = True) -> str:
+    if directory is None:
+        with tempfile.TemporaryDirectory(prefix="grainheat-validation-protocol-") as tmp:
+            return measure(particles, seeds, speeds, Path(tmp), t_end, checks)
+    directory.mkdir(parents=True, exist_ok=True)
+    scale = math.sqrt(particles / 13_500)  # the paper's box at the same density
+    base = PackingSpec()
+    box = {} if particles == base.particles else {"width": base.width * scale,
+                                                  "height": base.height * scale}
     runs, times, paths = {}, {}, {}
-    for seed, speed in itertools.product(SEEDS, SPEEDS):
-        if seed == 3 and speed != SPEEDS[0]:
-            continue  # a third seed at the shipped speed only: a second scatter estimate
-        path = args.dir / f"packing_seed{seed}_v{speed:g}.h5"
+    for seed, speed in itertools.product(seeds, speeds):
+        if len(seeds) > 2 and seed == seeds[-1] and speed != speeds[0]:
+            continue  # the last seed at the shipped speed only: a second scatter estimate
+        size = "" if particles == base.particles else f"_n{particles}"
+        path = directory / f"packing{size}_seed{seed}_v{speed:g}.h5"
         if not path.exists():
             t0 = time.perf_counter()
-            save_packing(make_packing(PackingSpec(seed=seed, wall_speed=speed)), path)
+            save_packing(make_packing(PackingSpec(particles=particles, seed=seed,
+                                                  wall_speed=speed, **box)), path)
             print(f"seed {seed} speed {speed}: {time.perf_counter() - t0:.0f} s", flush=True)
         packing = load_packing(path)
         paths[seed, speed] = path
@@ -65,21 +75,24 @@ def main() -> None:
     def rms(a, b):
         return np.sqrt(np.mean((a - b) ** 2, axis=(1, 2)))
 
-    protocol = [rms(runs[s, SPEEDS[0]], runs[s, SPEEDS[1]]) for s in SEEDS if (s, SPEEDS[1])
-                in runs]
-    scatter = [rms(runs[a, v], runs[b, v]) for v in SPEEDS for a, b in
-               itertools.combinations(SEEDS, 2) if (a, v) in runs and (b, v) in runs]
-    lines = ["Full-size packings (13 500 disks, the shipped protocol but for the slow-phase "
+    slow = speeds[1:]
+    protocol = [rms(runs[s, speeds[0]], runs[s, v]) for s in seeds for v in slow
+                if (s, speeds[0]) in runs and (s, v) in runs]
+    scatter = [rms(runs[a, v], runs[b, v]) for v in speeds for a, b in
+               itertools.combinations(seeds, 2) if (a, v) in runs and (b, v) in runs]
+    pair = " vs ".join(f"{v:g}" for v in speeds)
+    lines = [f"Packings of {particles} disks (the shipped protocol but for the slow-phase "
              "wall speed); RMS over the 20 sub-regions of the difference between two maps.",
              "", "| pair of packings | " + " | ".join(QUANTITIES) + " |",
              "|---|" + "---|" * len(QUANTITIES)]
-    for label, rows in (("same seed, 0.02 vs 0.005 m/s (protocol)", protocol),
+    for label, rows in ((f"same seed, {pair} m/s (protocol)", protocol),
                         ("same speed, two seeds (scatter)", scatter)):
         for row in rows:
             lines.append(f"| {label} | " + " | ".join(f"{v:.4f}" for v in row) + " |")
-    mean_p, mean_s = np.mean(protocol, axis=0), np.mean(scatter, axis=0)
-    lines.append("| **mean, protocol** | " + " | ".join(f"**{v:.4f}**" for v in mean_p) + " |")
-    lines.append("| **mean, scatter** | " + " | ".join(f"**{v:.4f}**" for v in mean_s) + " |")
+    for label, rows in (("protocol", protocol), ("scatter", scatter)):
+        if rows:
+            lines.append(f"| **mean, {label}** | " + " | ".join(
+                f"**{v:.4f}**" for v in np.mean(rows, axis=0)) + " |")
     lines += ["", "Wall time to make each packing (s, one core): " + ", ".join(
         f"seed {s} at {v:g} m/s: {t:.0f}" for (s, v), t in times.items()) + "."]
     lines += ["", "The validation scene on each packing (`run_validation`, the shipped model): "
@@ -87,19 +100,18 @@ def main() -> None:
               "1000 s.", "",
               "| packing | without ML: A | B | mean | with ML: A | B | mean | "
               "DEM mean at 1000 s (K) | DEM A at 1000 s (K) |", "|---|" + "---|" * 8]
+    settings = ValidationSettings(coupled_steps=10, t_end=t_end, checks=checks)
     for (seed, speed), path in paths.items():
-        r = run_validation(load_packing(path), default_model_path(),
-                           ValidationSettings(coupled_steps=10))
+        r = run_validation(load_packing(path), default_model_path(), settings).summary
         e = r["errors_percent"]
         lines.append(f"| seed {seed}, {speed:g} m/s | " + " | ".join(
             f"{e[run][k]:.2f}" for run in ("without_ml", "with_ml") for k in ("A", "B", "mean"))
             + f" | {r['dem']['mean_temperature_k']['1000']:.2f} | "
               f"{r['dem']['probes_k']['A']['1000']:.2f} |")
-    body = "\n".join(lines)
-    print(body)
-    if args.write:
-        replace_section(ROOT / "BENCHMARKS.md", "validation-protocol", body)
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("validation-protocol")

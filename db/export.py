@@ -62,7 +62,7 @@ def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail
         raise ValueError(f"augment must be 'rot90' or 'none', got {augment!r}")
     rows = verified_rows(store, on_corrupt, skipped)
     base = {c: np.array([r[c] for r in rows], dtype=float) for c in COLUMNS}
-    columns = COLUMNS
+    columns: tuple[str, ...] = COLUMNS
     if descriptors:
         young = store.material_young_modulus()
         measured = [_stress_of(store.arrays_path(r), young) for r in rows]

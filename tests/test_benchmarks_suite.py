@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.append(str(ROOT / "benchmarks"))  # the registry; the smoke runs are processes
 
 import suite  # noqa: E402
 
@@ -106,11 +106,13 @@ def snapshot() -> dict[str, str]:
 
 @pytest.mark.parametrize("name", list(suite.REGISTRY))
 def test_smoke_run(name):
-    entry = suite.REGISTRY[name]
+    """``suite.py NAME --smoke`` in its own process, as a user runs it."""
     before = snapshot()
-    body = entry.run_smoke()
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "suite.py"), name,
+                           "--smoke"], cwd=ROOT, capture_output=True, text=True, timeout=600)
     after = snapshot()
+    assert done.returncode == 0, f"{name}'s smoke run failed:\n{done.stderr[-3000:]}"
     changed = sorted(p for p in before.keys() | after.keys() if before.get(p) != after.get(p))
     assert not changed, f"the smoke run of {name} changed or made {changed}"
-    assert isinstance(body, str) and re.search(r"^\|.*\|\n\|(---\|)+$", body, re.M), \
-        f"{name}: its smoke run answered no markdown table:\n{body[:500]}"
+    assert re.search(r"^\|.*\|\n\|(---\|)+$", done.stdout, re.M), \
+        f"{name}: its smoke run printed no markdown table:\n{done.stdout[-1500:]}"

@@ -142,16 +142,16 @@ def homogenize_subregions(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray,
     if overlap_corrected and len(pairs):
         solid -= np.bincount(cell, lens_area(radius[i], radius[j], lengths), n_cells)
     shape = (rows, columns)
-    stress = None
+    stress: np.ndarray | None = None
     if young_modulus is not None:
-        stress = np.zeros((n_cells, 3))
+        per_cell = np.zeros((n_cells, 3))
         fn = contact_forces(x, radius, pairs, young_modulus)
         for c in np.unique(cell):
             here = cell == c
             sigma = love_weber_stress(x, pairs[here], fn[here], None if tangential_in is None
                                       else tangential_in[here], area)
-            stress[c] = sigma[0, 0], sigma[1, 1], sigma[0, 1]
-        stress = stress.reshape(*shape, 3)
+            per_cell[c] = sigma[0, 0], sigma[1, 1], sigma[0, 1]
+        stress = per_cell.reshape(*shape, 3)
     return SubregionMaps(porosity=(1.0 - solid / area).reshape(shape),
                          fabric=fabric.reshape(*shape, 3),
                          conductivity=(k_sum / area).reshape(*shape, 3),

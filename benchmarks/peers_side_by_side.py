@@ -11,26 +11,23 @@ measured in the same session. Writes the "peers" section of docs/benchmarks.md.
 A peer that is not installed (Debian: ``apt-get install lammps openfoam``) is left out and the
 section says so.
 
-    python benchmarks/peers.py --write        # ~2 min
+    python benchmarks/suite.py peers --write        # ~2 min
 """
 from __future__ import annotations
 
-import argparse
-import json
 import shutil
 import statistics
 import subprocess
 import tempfile
-import time
 from pathlib import Path
+from typing import Any
 
-from _tables import replace_section
+from _tables import command
 from dem_throughput import run_grainheat, run_lammps
-from fvm_baseline import SCENE, _foam, openfoam_case, time_grainheat
+from fvm_baseline import END, FOAM, baseline_scene, foam, openfoam_case, time_grainheat
 
 ROOT = Path(__file__).resolve().parents[1]
 PEERS = ROOT / "benchmarks" / "peers"
-FOAM = Path("/usr/share/openfoam/etc/bashrc")
 
 
 def lammps_version() -> str | None:
@@ -42,13 +39,15 @@ def lammps_version() -> str | None:
     return banner.split("Simulator - ", 1)[-1].strip() or "(version unknown)"
 
 
-def dem(repeats: int) -> dict:
+def dem(repeats: int, steps: int | None = None) -> dict:
     ours, peer = [], []
     for _ in range(repeats):
-        ours.append(run_grainheat(PEERS / "dem" / "packing.csv")["wall_time_s"])
+        run = run_grainheat(PEERS / "dem" / "packing.csv", steps)
+        ours.append(run["wall_time_s"])
         if shutil.which("lmp"):
-            peer.append(run_lammps(PEERS / "dem")["wall_time_s"])
-    out = {"grainheat_s": statistics.median(ours), "grainheat_runs": ours}
+            peer.append(run_lammps(PEERS / "dem", steps)["wall_time_s"])
+    out = {"grainheat_s": statistics.median(ours), "grainheat_runs": ours,
+           "steps": run["steps"]}
     if peer:
         out.update(lammps_s=statistics.median(peer), lammps_runs=peer,
                    ratio=statistics.median(peer) / statistics.median(ours),
@@ -56,45 +55,46 @@ def dem(repeats: int) -> dict:
     return out
 
 
-def fvm(repeats: int) -> dict:
+def fvm(repeats: int, end: float = END) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        adaptive = Path(tmp) / "baseline_adaptive.toml"
-        text = SCENE.read_text().replace('scheme = "euler"', 'scheme = "euler"\ntolerance = 0.1')
-        adaptive.write_text(text)
-        have = FOAM.exists()
-        case = openfoam_case(PEERS / "fvm", Path(tmp), "stock", "--tol", "1e-6") if have \
+        fixed_scene = baseline_scene(Path(tmp), end)
+        adaptive = baseline_scene(Path(tmp), end, tolerance=0.1)
+        case = openfoam_case(PEERS / "fvm", Path(tmp), "stock", "--tol", "1e-6", "--end-time",
+                             f"{end:g}", "--write-interval", f"{end:g}") if FOAM.exists() \
             else None
-        fixed, adapt, foam, probes = [], [], [], {}
+        fixed, adapt, peer, probes = [], [], [], {}
         for _ in range(repeats):
-            wall, r = time_grainheat(SCENE)
+            wall, r = time_grainheat(fixed_scene)
             fixed.append(wall)
             probes["fixed"] = r["probes_k"]
             wall, r = time_grainheat(adaptive)
             adapt.append(wall)
             probes["adaptive"], steps = r["probes_k"], r["steps"]
             if case is not None:
-                foam.append(_foam("laplacianFoam", case))
+                peer.append(foam("laplacianFoam", case))
     med = statistics.median
     out = {"fixed_s": med(fixed), "adaptive_s": med(adapt), "adaptive_steps": steps,
-           "probes_k": probes}
-    if foam:
-        out.update(laplacianfoam_s=med(foam), fixed_ratio=med(fixed) / med(foam),
-                   adaptive_ratio=med(adapt) / med(foam))
+           "probes_k": probes, "end": end}
+    if peer:
+        out.update(laplacianfoam_s=med(peer), fixed_ratio=med(fixed) / med(peer),
+                   adaptive_ratio=med(adapt) / med(peer))
     return out
 
 
-def document(result: dict, repeats: int) -> str:
+def document(result: dict, repeats: int, fvm_repeats: int) -> str:
     d, f = result["dem"], result["fvm"]
     rows = ["| scene | grainheat | peer | peer / grainheat |", "|---|---|---|---|"]
     if "lammps_s" in d:
-        rows.append(f"| DEM: 500-disk wall compression, 445 815 steps (loop time) | "
+        steps = f"{d['steps']:,}".replace(",", " ")
+        rows.append(f"| DEM: 500-disk wall compression, {steps} steps (loop time) | "
                     f"{d['grainheat_s']:.2f} s (numba, 1 thread) | {d['lammps_s']:.2f} s "
                     f"(LAMMPS {d['lammps_version']}, 1 rank) | **{d['ratio']:.2f}×** |")
     else:
         rows.append(f"| DEM: 500-disk wall compression | {d['grainheat_s']:.2f} s | LAMMPS "
                     "not installed | |")
     if "laplacianfoam_s" in f:
-        rows.append(f"| FVM: 80 × 16 baseline, Euler dt = 1 s, 5000 steps (whole process) | "
+        rows.append(f"| FVM: 80 × 16 baseline, Euler dt = 1 s, {f['end']:g} steps (whole "
+                    "process) | "
                     f"{f['fixed_s']:.2f} s | {f['laplacianfoam_s']:.2f} s (OpenFOAM v1912 "
                     f"laplacianFoam, PCG 1e-6) | **{1 / f['fixed_ratio']:.2f}×** |")
         rows.append(f"| FVM: the same, grainheat's error-controlled steps at 0.1 K "
@@ -104,31 +104,34 @@ def document(result: dict, repeats: int) -> str:
     else:
         rows.append(f"| FVM: 80 × 16 baseline | {f['fixed_s']:.2f} s (adaptive 0.1 K: "
                     f"{f['adaptive_s']:.2f} s) | OpenFOAM not installed | |")
-    a, b = f["probes_k"]["fixed"]["A"]["5000"], f["probes_k"]["adaptive"]["A"]["5000"]
+    at = f"{f['end']:g}"
+    a, b = f["probes_k"]["fixed"]["A"][at], f["probes_k"]["adaptive"]["A"][at]
     return "\n".join([
-        f"Regenerate: `cd benchmarks && ../.venv/bin/python peers.py --write` (about "
+        f"Regenerate: `{command('peers')}` (about "
         f"{result['wall_time_s'] / 60:.0f} min; the peers from Debian: `apt-get install "
         "lammps openfoam`; their inputs are in `benchmarks/peers/`).", "",
-        f"Medians of {repeats} DEM and {repeats + 2} FVM runs, grainheat and the peer "
+        f"Medians of {repeats} DEM and {fvm_repeats} FVM runs, grainheat and the peer "
         "alternating, in one session on this "
         "2-core machine. Ratios above 1: grainheat is faster.", "", *rows, "",
-        f"The two FVM settings agree at probe A at 5000 s to {abs(a - b):.3f} K "
+        f"The two FVM settings agree at probe A at {at} s to {abs(a - b):.3f} K "
         f"({a:.3f} K against {b:.3f} K).", ""])
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--write", action="store_true")
-    args = parser.parse_args()
+def measure(repeats: int = 3, steps: int | None = None, end: float = END,
+            fvm_repeats: int | None = None) -> str:
+    """``repeats`` DEM runs (to box porosity 0.16 unless ``steps``) and ``fvm_repeats``
+    (default ``repeats`` + 2) FVM runs of the baseline to ``end`` s, each alternating with its
+    peer."""
+    import time
+
     t0 = time.perf_counter()
-    result = {"dem": dem(args.repeats), "fvm": fvm(args.repeats + 2)}
+    n_fvm = repeats + 2 if fvm_repeats is None else fvm_repeats
+    result: dict[str, Any] = {"dem": dem(repeats, steps), "fvm": fvm(n_fvm, end)}
     result["wall_time_s"] = time.perf_counter() - t0
-    print(json.dumps(result, indent=1))
-    if args.write:
-        replace_section(ROOT / "docs" / "benchmarks.md", "peers",
-                        document(result, args.repeats))
+    return document(result, repeats, n_fvm)
 
 
 if __name__ == "__main__":
-    main()
+    from suite import script_main
+
+    script_main("peers")
