@@ -11,7 +11,7 @@ import logging
 import sys
 from collections.abc import Callable
 
-from grainheat.services.cli_common import jsonable
+from grainheat.services.cli_common import brief, jsonable
 
 Command = Callable[[argparse.Namespace], dict]
 
@@ -60,17 +60,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = args.func(args)
     except ValueError as err:  # bad input: ParameterError, SceneError, ... (exit code 2)
-        print(f"grainheat: error: {err}", file=sys.stderr)
+        print(f"grainheat: error: {brief(str(err))}", file=sys.stderr)
         return 2
+    except RecursionError as err:  # a RuntimeError, but the code's: too deep an input
+        if args.verbose:
+            raise
+        print(f"grainheat: internal error: RecursionError: {brief(str(err))} (run with -v "
+              "for the traceback)", file=sys.stderr)
+        return 1
     except RuntimeError as err:
-        print(f"grainheat: failed: {err}", file=sys.stderr)
+        print(f"grainheat: failed: {brief(str(err))}", file=sys.stderr)
         return 1
     except (FileNotFoundError, FileExistsError, IsADirectoryError, NotADirectoryError,
             PermissionError) as err:  # a path the user gave: bad input, named by the error
-        print(f"grainheat: error: {err.strerror}: {err.filename}", file=sys.stderr)
+        print(f"grainheat: error: {err.strerror}: {brief(str(err.filename))}", file=sys.stderr)
         return 2
     except OSError as err:  # the system's (a full disk, a lost connection)
-        print(f"grainheat: failed: {err}", file=sys.stderr)
+        print(f"grainheat: failed: {brief(str(err))}", file=sys.stderr)
         return 1
     except MemoryError as err:
         print(f"grainheat: failed: out of memory ({err}); the size limits of each command "
@@ -82,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as err:  # noqa: BLE001 - a bug: one line, the traceback with -v
         if args.verbose:
             raise
-        print(f"grainheat: internal error: {type(err).__name__}: {err} (run with -v for the "
-              "traceback)", file=sys.stderr)
+        print(f"grainheat: internal error: {type(err).__name__}: {brief(str(err))} (run with "
+              "-v for the traceback)", file=sys.stderr)
         return 1
     if getattr(args, "json", False):
         print(json.dumps(result, default=jsonable))
@@ -98,6 +104,9 @@ def format_human(result: dict, indent: int = 0) -> str:
         if isinstance(value, dict):
             lines.append(" " * indent + f"{key}:")
             lines.append(format_human(value, indent + 2))
+        elif key == "warnings" and isinstance(value, list) and value:  # one per line
+            lines.append(" " * indent + f"{key}:")
+            lines.extend(" " * indent + f"  - {item}" for item in value)
         elif isinstance(value, float):
             lines.append(" " * indent + f"{key}: {value:.6g}")
         else:

@@ -56,6 +56,7 @@ def cmd_export(args: argparse.Namespace) -> dict:
 
     check_out_file(args.out)
     with _store(args) as store:
+        store.require_intact()  # damaged pages could hide rows: refuse, exit 1
         out = args.out or Path(f"dataset.{args.format}")
         result = export(store, out, args.format, args.augment, args.on_corrupt)
     for bad in result["skipped"]:
@@ -69,7 +70,7 @@ def cmd_check(args: argparse.Namespace) -> dict:
     with _store(args) as store:
         report = store.check()
     for bad in report["problems"]:
-        log.warning("%s: %s", bad["key"], bad["problem"])
+        log.warning("%s: %s", bad["key"] or report["db"], bad["problem"])
     report["clean"] = not (report["problems"] or report["files_without_row"]
                            or report["temporary_files"] or report["expired_leases"])
     # leftovers (files without a row, temporary files, expired leases) are harmless: the

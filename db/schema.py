@@ -113,10 +113,14 @@ def migrate(conn: sqlite3.Connection) -> int:
                 for statement in _statements(MIGRATIONS[version]):
                     conn.execute(statement)
                 conn.execute(f"PRAGMA user_version = {version + 1}")
+            conn.execute("COMMIT")
         except BaseException:
-            conn.execute("ROLLBACK")
+            if conn.in_transaction:
+                try:
+                    conn.execute("ROLLBACK")
+                except sqlite3.Error:  # SQLite rolled back already (a full disk): the
+                    pass               # original error says more
             raise
-        conn.execute("COMMIT")
     return before
 
 

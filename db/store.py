@@ -34,7 +34,6 @@ from grainheat.services.contracts.result_row import RESULT_COLUMNS, ResultRow
 from .h5 import write_rve
 from .schema import migrate
 
-
 BUSY_TIMEOUT_S = 30.0  # how long a statement waits for another process's lock, s
 
 
@@ -57,9 +56,12 @@ def machine_failure(err: BaseException, path: Path) -> BaseException | None:
     code: :class:`DatabaseFailure` (or ``MemoryError``) with a message that says what happened
     to ``path`` and what to do; None for anything else (an SQL error is a bug)."""
     if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
-        return DatabaseFailure(f"{path}: no space left for the database or its arrays "
-                               f"({err.strerror}: {err.filename}); free some space and run "
-                               "again: what was stored is kept")
+        where = f": {err.filename}" if err.filename else ""
+        what = ("a file would pass this process's file size limit (ulimit -f)"
+                if err.errno == errno.EFBIG else "the disk is full")
+        return DatabaseFailure(f"{path}: cannot write the database or its arrays: {what} "
+                               f"({err.strerror}{where}); free some space and run again: "
+                               "what was stored is kept")
     code = getattr(err, "sqlite_errorcode", None)
     if not isinstance(err, sqlite3.Error) or code is None:
         return None
@@ -455,7 +457,14 @@ class Store:
     def integrity(self, most: int = 20) -> list[str]:
         """What SQLite's ``PRAGMA quick_check`` finds wrong with the file's pages (at most
         ``most`` lines; [] if it is intact)."""
-        lines = [r[0] for r in self.conn.execute(f"PRAGMA quick_check({int(most)})")]
+        try:
+            rows = [r[0] for r in self.conn.execute(f"PRAGMA quick_check({int(most)})")]
+        except sqlite3.DatabaseError as err:  # too damaged to walk its pages at all
+            if machine_failure(err, self.path) is None:
+                raise
+            return [str(err)]
+        lines = [line.strip() for row in rows for line in str(row).splitlines()
+                 if line.strip() and not line.startswith("*** in database")]
         return [] if lines == ["ok"] else lines
 
     def require_intact(self) -> None:

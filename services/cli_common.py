@@ -20,6 +20,17 @@ def jsonable(value):
     raise TypeError(f"not JSON serializable: {type(value)}")
 
 
+MESSAGE_CHARS = 2000  # the dispatcher prints at most this much of an error message
+
+
+def brief(text: str, limit: int = MESSAGE_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, saying how much was left out: a message that
+    quotes a 20 MB bad value is not printed in full."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}… ({len(text) - limit} more characters)"
+
+
 def add_json_flag(parser: argparse.ArgumentParser) -> None:
     """``--json``: print one JSON object on stdout and nothing else (DESIGN, Contracts)."""
     parser.add_argument("--json", action="store_true",

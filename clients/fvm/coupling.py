@@ -99,12 +99,86 @@ class FunctionProvider:
         return np.asarray(self.fn(porosity, fabric, k), dtype=float)
 
 
+class OutsideValidity(ValueError):
+    """``outside = "reject"``: some cells lie outside the surrogate's validity region (bad
+    input, exit 2). ``cells`` [m] and, where known, the watch's worst case."""
+
+    def __init__(self, message: str, watch: ValidityWatch):
+        super().__init__(message)
+        self.watch = watch
+
+
+class ValidityWatch:
+    """The cells a surrogate answered for outside its validity region (the convex hull of
+    its training (η, f)), over every query of a run: which cells, how many answers, and the
+    farthest one — its inputs, the region's nearest point and the distance in the (η, f)
+    plane (None where the provider cannot tell, e.g. a service that does not say)."""
+
+    def __init__(self, policy: str):
+        self.policy = policy
+        self.flagged = np.zeros(0, dtype=bool)  # per cell index
+        self.answers = 0  # flagged answers over all queries (a cell sent twice counts twice)
+        self.worst: dict | None = None
+
+    def record(self, cells, points: np.ndarray, inside: np.ndarray,
+               nearest: np.ndarray | None = None) -> None:
+        """One query: ``cells`` [m], their (η, f) ``points`` [m, 2], the ``inside`` flags
+        [m] and, for the outside ones, the region's ``nearest`` points [k, 2]."""
+        out = ~np.asarray(inside, dtype=bool)
+        if not np.any(out):
+            return
+        index = np.asarray(cells, dtype=np.int64)[out]
+        if index.max() >= self.flagged.size:
+            grown = np.zeros(int(index.max()) + 1, dtype=bool)
+            grown[:self.flagged.size] = self.flagged
+            self.flagged = grown
+        self.flagged[index] = True
+        self.answers += int(index.size)
+        points = np.asarray(points, dtype=float)[out]
+        if nearest is None:
+            if self.worst is None:
+                self.worst = _point(index[0], points[0], None, None)
+            return
+        nearest = np.asarray(nearest, dtype=float).reshape(-1, 2)
+        distance = np.hypot(*(points - nearest).T)
+        j = int(np.argmax(distance))
+        if self.worst is None or self.worst["distance"] is None \
+                or distance[j] > self.worst["distance"]:
+            self.worst = _point(index[j], points[j], nearest[j], float(distance[j]))
+
+    @property
+    def cells(self) -> np.ndarray:
+        """The flagged cells, in order."""
+        return np.nonzero(self.flagged)[0]
+
+
+def _point(cell, point, nearest, distance) -> dict:
+    return {"cell": int(cell), "porosity": float(point[0]), "f": float(point[1]),
+            "nearest": None if nearest is None else {"porosity": float(nearest[0]),
+                                                     "f": float(nearest[1])},
+            "distance": distance}
+
+
+def _surrogate_points(porosity, fabric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the surrogate's argument: f [m] or F [m, 3], its (η, f) points [m, 2]): f = Fxx − Fyy
+    where Fxy = 0, else f in the fabric's principal frame."""
+    porosity = np.asarray(porosity, dtype=float).ravel()
+    if np.all(fabric[:, 2] == 0):
+        f = fabric[:, 0] - fabric[:, 1]
+        return f, np.column_stack([porosity, f])
+    from grainheat.services.inference.surrogate import principal_frame  # noqa: PLC0415 (the serve extra: onnxruntime)
+
+    return fabric, np.column_stack([porosity, principal_frame(fabric)[0]])
+
+
 class OnnxProvider:
     """The surrogate in-process (onnxruntime, no server): K from (η, F, k).
 
     Scalar-fabric cells (Fxy = 0) are evaluated at f = Fxx − Fyy; cells with Fxy ≠ 0 in the
     fabric's principal frame (:mod:`services.inference.surrogate`). ``outside`` says what
-    happens outside the validity region; ``cells_outside`` counts the flagged cells.
+    happens outside the validity region; ``cells_outside`` counts the flagged answers and
+    ``validity`` (:class:`ValidityWatch`) says which cells and how far from the region,
+    computed from the card's region (its hull and projection).
     """
 
     def __init__(self, model_path, outside: str = "clamp"):
@@ -112,14 +186,27 @@ class OnnxProvider:
 
         self.surrogate = Surrogate(model_path)
         self.outside = outside
-        self.cells_outside = 0
+        self.validity = ValidityWatch(outside)
+
+    @property
+    def cells_outside(self) -> int:
+        return self.validity.answers
 
     def conductivity(self, cells, porosity, fabric, k):
+        from grainheat.services.inference.surrogate import OutsideValidityError  # noqa: PLC0415 (the serve extra: onnxruntime)
+
         fabric = np.asarray(fabric, dtype=float)
-        diagonal = np.all(fabric[:, 2] == 0)
-        arg = fabric[:, 0] - fabric[:, 1] if diagonal else fabric
-        tensor, inside = self.surrogate.conductivity(porosity, arg, k, self.outside)
-        self.cells_outside += int(np.count_nonzero(~inside))
+        arg, points = _surrogate_points(porosity, fabric)
+        region = self.surrogate.region
+        try:
+            tensor, inside = self.surrogate.conductivity(porosity, arg, k, self.outside)
+        except OutsideValidityError:
+            inside = region.contains(points)
+            self.validity.record(cells, points, inside, region.project(points[~inside]))
+            raise OutsideValidity("conductivity.outside = 'reject': cells outside the "
+                                  "surrogate's validity region", self.validity) from None
+        if not np.all(inside):
+            self.validity.record(cells, points, inside, region.project(points[~inside]))
         return tensor
 
 
@@ -132,20 +219,35 @@ class HttpProvider:
 
         self.client = ConductivityClient(url, token=token, binary_from=1)  # binary: no parsing
         self.outside = outside
-        self.cells_outside = 0
+        self.validity = ValidityWatch(outside)
         self.model_sha256 = None
+
+    @property
+    def cells_outside(self) -> int:
+        return self.validity.answers
 
     def conductivity(self, cells, porosity, fabric, k):
         import httpx  # noqa: PLC0415 (the serve extra)
 
+        from grainheat.clients.api.client import ApiError  # noqa: PLC0415 (the serve extra: httpx)
+
         fabric = np.asarray(fabric, dtype=float)
-        arg = fabric[:, 0] - fabric[:, 1] if np.all(fabric[:, 2] == 0) else fabric
+        arg, points = _surrogate_points(porosity, fabric)
         try:
             answer = self.client.conductivity(porosity, arg, k, self.outside)
         except httpx.HTTPError as err:  # unreachable or cut off, after the client's retries
             raise ValueError(f"conductivity.url: cannot query the inference service "
                              f"({type(err).__name__}: {err})") from None
-        self.cells_outside += int(np.count_nonzero(~answer.inside))
+        except ApiError as err:
+            if err.status == 422 and self.outside != "clamp":  # refused outside its region
+                raise OutsideValidity(f"conductivity.outside = '{self.outside}': the service "
+                                      f"refused ({err})", self.validity) from None
+            raise
+        # the service's nearest points where it sends them (its clamped inputs)
+        clamped = getattr(answer, "clamped", None)
+        inside = np.asarray(answer.inside, dtype=bool)
+        nearest = None if clamped is None else np.asarray(clamped, float).reshape(-1, 2)[~inside]
+        self.validity.record(cells, points, inside, nearest)
         self.model_sha256 = answer.model_sha256
         return answer.conductivity
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -67,6 +68,9 @@ CONDUCTIVITY = 1e4          # W/(m·K), above diamond's 2 200
 TEMPERATURE_K = 1e5         # |T| of boundaries and the initial field, K (relative scale)
 FLUX = 1e9                  # |q| of a flux side, W/m²
 
+
+MIN_STEP_FRACTION = 1e-12   # the error controller's smallest step, × end (services.stepping)
+MAX_COUNTABLE_STEPS = 2.0**53  # end / dt above this is not a whole number of steps in floats
 
 BYTES_PER_CELL = 3000       # measured peak of a run per cell at 256² and 512² (2.3-2.7 kB:
                             # operator, LU fill, fields), rounded up
@@ -169,9 +173,25 @@ class ConductivitySpec(_Strict):
     def _physical(self):
         for name in ("kxx", "kyy", "kxy"):
             _table(getattr(self, name), f"conductivity.{name}", -CONDUCTIVITY, CONDUCTIVITY)
-        if self.url is not None and not self.url.startswith(("http://", "https://")):
-            raise ValueError(f"conductivity.url: needs http:// or https://, got {self.url!r}")
+        if self.url is not None:
+            check_url(self.url, "conductivity.url")
         return self
+
+
+def check_url(url: str, name: str) -> None:
+    """An http(s) URL with a host and, if given, a port in 1–65535; anything else (``not a
+    url``, ``http://[::1``, ``http://host:99999``) is refused naming ``name``."""
+    if not url.startswith(("http://", "https://")):
+        raise ValueError(f"{name}: needs http:// or https://, got {url!r}")
+    try:
+        parts = urlsplit(url)
+        port = parts.port  # raises on a port that is not a number in 0-65535
+    except ValueError as err:
+        raise ValueError(f"{name}: not a valid URL ({err}), got {url!r}") from None
+    if not parts.hostname:
+        raise ValueError(f"{name}: no host in {url!r}")
+    if port == 0:
+        raise ValueError(f"{name}: port 0 in {url!r}")
 
 
 class BoundarySpec(_Strict):
@@ -201,9 +221,17 @@ class TimeSpec(_Strict):
     def _whole_steps(self):
         if self.dt > self.end:
             raise ValueError(f"dt ({self.dt:g} s) is longer than end ({self.end:g} s)")
-        if self.tolerance is not None:
-            return self  # adaptive: any time in [0, end] is reachable
+        if self.tolerance is not None:  # adaptive: any time in [0, end] is reachable
+            if self.dt < MIN_STEP_FRACTION * self.end:
+                raise ValueError(f"dt ({self.dt:g} s), the first step, is below the "
+                                 f"controller's smallest step {MIN_STEP_FRACTION:g} × end = "
+                                 f"{MIN_STEP_FRACTION * self.end:g} s")
+            return self
         steps = self.end / self.dt
+        if not steps <= MAX_COUNTABLE_STEPS:  # 5e-324 s: inf steps, which round() refuses
+            raise ValueError(f"dt ({self.dt:g} s): end / dt = {steps:.3g} steps, more than "
+                             f"any run can take (at most {MAX_COUNTABLE_STEPS:.3g}; a larger "
+                             "dt)")
         if abs(steps - round(steps)) > 1e-9 * steps:
             raise ValueError(f"end ({self.end:g} s) is not a whole number of steps dt = "
                              f"{self.dt:g} s ({steps:.6g})")
@@ -299,11 +327,13 @@ class Scene(_Strict):
 
     def memory_estimate(self) -> float:
         """Peak memory of a run, bytes: BYTES_PER_CELL per cell, the fields at the output
-        times, and per step the probes' and the mean's series (float64)."""
+        times, and per step the probes' and the mean's series (float64). With a tolerance
+        the step count is the controller's, unknown before the run (dt is only its first
+        step): the series then count none, and grow by 8·(probes + 2) B per accepted step."""
         n = self.grid.nx * self.grid.ny
         per_step = 8 * (len(self.probes) + 2)
-        return float(BYTES_PER_CELL * n + 8 * n * len(self.output["times"])
-                     + per_step * (self.time.steps() + 1))
+        steps = 0 if self.time.tolerance is not None else self.time.steps() + 1
+        return float(BYTES_PER_CELL * n + 8 * n * len(self.output["times"]) + per_step * steps)
 
     def check_limits(self, max_cells: int = MAX_CELLS, max_steps: int = MAX_STEPS,
                      max_memory_gib: float = MAX_MEMORY_GIB) -> None:
@@ -396,7 +426,16 @@ def provider_of(spec: ConductivitySpec, grid: Grid, base: Path):
         if not url:
             raise SceneError("conductivity.url: the http provider needs the service URL "
                              "(or GRAINHEAT_URL)")
-        return HttpProvider(url, os.environ.get("GRAINHEAT_API_TOKEN"), spec.outside)
+        from httpx import InvalidURL  # noqa: PLC0415 (the serve extra)
+
+        name = "conductivity.url" if spec.url else "GRAINHEAT_URL"
+        try:
+            check_url(url, name)
+            return HttpProvider(url, os.environ.get("GRAINHEAT_API_TOKEN"), spec.outside)
+        except ValueError as err:
+            raise SceneError(str(err)) from None
+        except InvalidURL as err:  # what urlsplit lets through and httpx does not
+            raise SceneError(f"{name}: the client refuses {url!r} ({err})") from None
     if spec.path:
         arrays = _load_npz(base / spec.path, ("kxx", "kyy", "kxy"), grid)
         field = np.column_stack([arrays["kxx"], arrays["kyy"], arrays["kxy"]])

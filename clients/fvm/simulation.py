@@ -3,6 +3,7 @@ fixed-step and error-controlled marchers between them, and :func:`run_scene`, wh
 the probes, the mean temperature, the profiles and the coupling report."""
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -11,14 +12,60 @@ from pathlib import Path
 
 import numpy as np
 
-from .coupling import Microstructure, OnlineCoupling
+from .coupling import Microstructure, OnlineCoupling, OutsideValidity, ValidityWatch
 from .grid import Grid
 from .maximum_principle import maximum_principle
 from .operators import SIDES, BoundaryCondition
 from .output import write_outputs
-from .scene import ProfileSpec, Scene, microstructure_of, provider_of
+from .scene import ProfileSpec, Scene, SceneError, microstructure_of, provider_of
 
 CHUNK_STEPS = 1000  # steps per compiled call between progress updates
+SHOWN_CELLS = 20    # flagged cells listed by index in a report
+
+log = logging.getLogger(__name__)
+
+
+def validity_report(watch: ValidityWatch, grid: Grid) -> dict:
+    """Where and how far outside the surrogate's validity region the flagged cells lie:
+    their count (of all cells), the first indices, the box of their centres (m), and the
+    farthest one with its position, inputs, the region's nearest point and distance."""
+    cells = watch.cells
+    x, y = grid.centres()
+    report = {"policy": watch.policy, "cells": int(cells.size), "of_cells": grid.n,
+              "answers": watch.answers, "cell_indices": cells[:SHOWN_CELLS].tolist()}
+    if cells.size:
+        report["x_m"] = [float(x[cells].min()), float(x[cells].max())]
+        report["y_m"] = [float(y[cells].min()), float(y[cells].max())]
+    if watch.worst is not None:
+        c = watch.worst["cell"]
+        report["farthest"] = {**watch.worst, "x_m": float(x[c]), "y_m": float(y[c])}
+        report["max_distance"] = watch.worst["distance"]
+    return report
+
+
+def validity_message(report: dict) -> str:
+    """One line: how many cells, where, how far, what K they got and how to refuse."""
+    far = report.get("farthest")
+    where = (f"x ∈ [{report['x_m'][0]:.4g}, {report['x_m'][1]:.4g}] m, y ∈ "
+             f"[{report['y_m'][0]:.4g}, {report['y_m'][1]:.4g}] m") if "x_m" in report else ""
+    text = (f"{report['cells']} of {report['of_cells']} cells lie outside the surrogate's "
+            f"validity region (the (η, f) hull of its training data), {where}")
+    if far is not None:
+        text += (f"; the farthest, cell {far['cell']} at ({far['x_m']:.4g}, {far['y_m']:.4g}) "
+                 f"m with η = {far['porosity']:.4g}, f = {far['f']:.4g}")
+        if far["distance"] is not None:
+            near = far["nearest"]
+            text += (f", is {far['distance']:.3g} from the region (its nearest point: "
+                     f"η = {near['porosity']:.4g}, f = {near['f']:.4g})")
+        else:
+            text += " (the provider does not say how far from the region)"
+    policy = report["policy"]
+    if policy == "clamp":
+        text += ("; their K is the surrogate's at the region's nearest point (outside = "
+                 "'clamp'), not an answer the data supports")
+    elif policy == "extrapolate":
+        text += "; their K is the network's extrapolation (outside = 'extrapolate')"
+    return text + "; [conductivity] outside = 'reject' refuses such a scene"
 
 
 @dataclass(frozen=True)
@@ -154,9 +201,13 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
            if side in scene.boundary else BoundaryCondition() for side in SIDES}
     adaptive = scene.time.tolerance is not None
     n_steps = 0 if adaptive else scene.time.steps()
-    loop = OnlineCoupling.start(provider, micro, mat.density, mat.heat_capacity, grid=grid,
-                                bcs=bcs, temperature=scene.initial["temperature"],
-                                dt=scene.time.dt, scheme=scene.time.scheme)
+    try:
+        loop = OnlineCoupling.start(provider, micro, mat.density, mat.heat_capacity,
+                                    grid=grid, bcs=bcs,
+                                    temperature=scene.initial["temperature"],
+                                    dt=scene.time.dt, scheme=scene.time.scheme)
+    except OutsideValidity as err:
+        raise _refusal(err, grid) from None
     solver = loop.solver
     probes = {p.name: grid.nearest_cell(p.x, p.y) for p in scene.probes}
     cells = np.array(list(probes.values()), dtype=np.int64)
@@ -165,9 +216,12 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
 
     def update(event: _Event) -> None:
         nonlocal diagonal
-        loop.update(event.micro(), tolerance=evolution.tolerance if evolution else 0.0,
-                    resend_all=bool(evolution and evolution.resend_all),
-                    factorize=not adaptive)
+        try:
+            loop.update(event.micro(), tolerance=evolution.tolerance if evolution else 0.0,
+                        resend_all=bool(evolution and evolution.resend_all),
+                        factorize=not adaptive)
+        except OutsideValidity as err:
+            raise _refusal(err, grid, event.time) from None
         diagonal = diagonal and not np.any(solver.conductivity[:, 2])
 
     if adaptive:
@@ -190,9 +244,18 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
             + (" (K_xy makes the scheme non-monotone: the nearer |K_xy| is to "
                "sqrt(Kxx Kyy), the larger the excursion; a grid along K's principal axes "
                "has none)" if not diagonal else ""))
+    warnings = []
+    watch = getattr(provider, "validity", None)
+    validity = validity_report(watch, grid) if watch is not None else None
+    if validity is not None and validity["cells"]:
+        warnings.append(validity_message(validity))
+    warnings += solver.stats.warnings
+    for warning in warnings:
+        log.warning("%s", warning)
     at = {t: int(np.argmin(np.abs(times - t))) for t in scene.output["times"]}
     profiles = {p.name: _profile(grid, p, snapshots) for p in scene.profiles}
     result = {
+        "warnings": warnings,  # what to trust less, first: the human output starts with it
         "cells": grid.n, "steps": counts["steps"], "dt_s": scene.time.dt,
         "scheme": f"adaptive, {scene.time.tolerance:g} K" if adaptive else scene.time.scheme,
         "stepping": counts,
@@ -205,6 +268,7 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                      probe_series.items()},
         "coupling": {"provider": scene.conductivity.provider,
                      "cells_outside_validity": getattr(provider, "cells_outside", 0),
+                     "outside_validity": validity,
                      "updates": loop.report.updates, "queries": loop.report.queries,
                      "cells_sent": loop.report.cells_sent,
                      "cells_sent_per_update": loop.report.sent_per_update,
@@ -226,6 +290,18 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                             "snapshots": snapshots}
     result["wall_time_s"] = time.perf_counter() - t_start
     return result
+
+
+def _refusal(err: OutsideValidity, grid: Grid, at: float = 0.0) -> SceneError:
+    """``outside = "reject"``: the scene is refused, saying which cells, where and how far."""
+    report = validity_report(err.watch, grid)
+    detail = validity_message(report).removesuffix(
+        "; [conductivity] outside = 'reject' refuses such a scene")
+    if not report["cells"]:  # the service refused without saying which cells
+        detail = "the cells sent at this update lie outside the validity region"
+    return SceneError(f"{err} at t = {at:g} s: {detail} (cells {report['cell_indices']}"
+                      f"{' …' if report['cells'] > SHOWN_CELLS else ''}; outside = 'clamp' "
+                      "answers at the region's nearest point and warns)")
 
 
 def _profile(grid: Grid, spec: ProfileSpec, snapshots: dict) -> dict:

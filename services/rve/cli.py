@@ -6,7 +6,7 @@ from pathlib import Path
 
 from grainheat.services.contracts.limits import MAX_PARTICLES
 
-from .runner import run_with_bar, write_files
+from .runner import MAX_RVE_STEPS, run_with_bar, write_files
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,7 +21,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="target porosity in the hull of the considered contacts (default 0.13)")
     p.add_argument("--ratio", type=float, default=1.0,
                    help="horizontal/vertical wall speed ratio: 1 isotropic, 0 horizontal only")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=int, default=1, help="seed of the radii and the layout, "
+                                                       "0 … 2⁶³ − 1 (default 1)")
+    p.add_argument("--max-steps", type=int, default=MAX_RVE_STEPS,
+                   help=f"step budget: refuse an RVE whose estimated DEM steps (approach, "
+                        f"compression, relaxation cap) exceed this, before any work, and stop "
+                        f"one that goes past it (default {MAX_RVE_STEPS:,})")
     p.add_argument("--out", type=Path, default=None,
                    help="folder for rve.h5 (final packing and contacts) and rve.png (Fig. 4)")
     add_json_flag(p)
@@ -32,6 +37,8 @@ def cmd_rve(args: argparse.Namespace) -> dict:
     from grainheat.services.cli_common import check_limit, check_out_folder
 
     check_limit(args.particles, args.max_particles, "--particles", "--max-particles")
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps: need >= 1, got {args.max_steps}")
     check_out_folder(args.out)
     result = run_with_bar(args)
     summary = result.summary()

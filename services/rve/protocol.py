@@ -27,6 +27,14 @@ the kinetic energy (translation + rotation) is below ``kinetic_ratio`` of the el
 *and* the unbalanced-force ratio — mean |Σ f| over the disks over the mean normal contact
 force — is below ``unbalanced_ratio``, at ``relax_check_steps`` intervals, for at most
 ``max_relax_steps`` steps. Whether it converged is recorded with the result.
+
+Step budget. An RVE runs at most ``max_steps`` DEM steps in all (approach, compression and
+relaxation; :data:`.runner.MAX_RVE_STEPS` by default, ``--max-steps`` of the commands). Before
+any work, :func:`estimated_steps` predicts them from the geometry (the walls' travel to the
+target box porosity at their speeds, over the time step of the material) and
+:func:`check_step_budget` refuses a spec above the budget (a wall speed of 10⁻¹² m/s or a
+Young's modulus of 10³⁰⁰ Pa would run for ever), naming the fields; a run that still goes
+past it stops with :class:`StepBudgetError`.
 """
 from __future__ import annotations
 
@@ -38,19 +46,28 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..contracts.errors import ParameterError
 from ..dem.contact_laws import pair_stiffness
 from ..dem.driver import DemSimulation
+from ..dem.integrate import critical_time_step
 from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.thermal import overlap_chords
 from .classify import considered, touches_wall
 from .compression import compression_scene, steps_to_box_porosity
 from .homogenize import Homogenized, homogenize
 from .hull import HullError
+from .runner import MAX_RVE_STEPS
 
 CODE_VERSION = "rve-1"
 APPROACH_MARGIN = 0.1  # the fast approach ends at least this far above the target porosity
+MAX_SEED = 2**63 - 1   # the layout's seed is a 64-bit integer in the compiled placement
+BAND_FACTOR = 10       # a target porosity needs at least this many stop tolerances
+
+
+class StepBudgetError(RuntimeError):
+    """An RVE ran out of its step budget (``max_steps``) before it was done."""
 
 
 def spec_key(spec: BaseModel, code_version: str) -> str:
@@ -112,11 +129,24 @@ class RveSpec(BaseModel):
     porosity: float = Field(0.13, gt=0, lt=0.5, description="target porosity in the hull")
     ratio: float = Field(1.0, ge=0, le=1,
                          description="horizontal/vertical wall speed: 1 isotropic, 0 horizontal")
-    seed: int = Field(1, ge=0, description="seed of the radii and of the layout")
+    seed: int = Field(1, ge=0, le=MAX_SEED, description="seed of the radii and of the layout")
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     run: RunSettings = RunSettings()
     protocol: ProtocolSettings = ProtocolSettings()
+
+    @model_validator(mode="after")
+    def _resolvable(self):
+        """The walls stop anywhere in [target, target + porosity_tolerance]: a target below a
+        few tolerances could not be told from 0 (``--porosity 1e-300`` stopped at 0.0009)."""
+        floor = BAND_FACTOR * self.protocol.porosity_tolerance
+        if self.porosity < floor:
+            raise ValueError(f"porosity: {self.porosity:g} is below {BAND_FACTOR} × "
+                             f"protocol.porosity_tolerance = {floor:g}: the walls stop anywhere "
+                             f"in [target, target + {self.protocol.porosity_tolerance:g}], "
+                             "which cannot tell this target from 0 (a smaller "
+                             "protocol.porosity_tolerance for a smaller target)")
+        return self
 
     def key(self) -> str:
         """sha256 of the canonical spec and the code version (DESIGN.md, Contracts)."""
@@ -219,14 +249,110 @@ def equilibrium_ratios(sim: DemSimulation) -> tuple[float, float]:
 Progress = Callable[[str, int, float | None], None]
 
 
+def _time_to_area(width: float, height: float, speed: float, ratio: float,
+                  area: float) -> float:
+    """Time (s) for walls closing at ``speed`` (vertical) and ``ratio × speed`` (horizontal)
+    to bring a width × height box to ``area`` (inf if they never do)."""
+    if width * height <= area:
+        return 0.0
+    rate_w, rate_h = 2.0 * speed, 2.0 * ratio * speed
+    a, b, c = rate_w * rate_h, -(width * rate_h + height * rate_w), width * height - area
+    if b == 0:
+        return math.inf
+    if a == 0:
+        return -c / b
+    disc = b * b - 4.0 * a * c
+    if disc < 0:
+        return math.inf
+    return (-b - math.sqrt(disc)) / (2.0 * a)  # the smaller root: the box shrinks to area
+
+
+def estimated_steps(spec: RveSpec) -> dict:
+    """The DEM steps an RVE will take, predicted before any work from its geometry: the
+    walls' travel from the initial box to the end of the fast approach and then to a box
+    porosity equal to the target (the hull's porosity reaches the target a little earlier),
+    over the time step of the material and radii, plus the relaxation's cap.
+
+    Returns {"approach", "compression", "relaxation", "total"} (steps, floats: a hopeless
+    spec gives inf) and "time_step_s"."""
+    p, m, sizes = spec.protocol, spec.material, spec.sizes
+    if spec.run.time_step is not None:
+        dt = spec.run.time_step
+    else:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            dt = spec.run.safety_factor * critical_time_step(m, sizes.r_min, sizes.r_max,
+                                                             spec.run.wall_stiffness_factor)
+    mean_r2 = (sizes.r_min**2 + sizes.r_min * sizes.r_max + sizes.r_max**2) / 3.0
+    solid = spec.particles * math.pi * mean_r2
+    side = math.sqrt(solid / (1.0 - p.initial_porosity))
+    width = height = side
+    speed = sizes.r_mean if p.wall_speed is None else p.wall_speed
+    t_approach = 0.0
+    if p.approach_speed is not None:
+        until = max(p.approach_porosity, spec.porosity + APPROACH_MARGIN)
+        t_approach = _time_to_area(width, height, p.approach_speed, spec.ratio,
+                                   solid / (1.0 - until))
+        if math.isfinite(t_approach):
+            width -= 2.0 * p.approach_speed * t_approach
+            height -= 2.0 * spec.ratio * p.approach_speed * t_approach
+    t_compress = _time_to_area(width, height, speed, spec.ratio,
+                               solid / (1.0 - spec.porosity))
+
+    def steps(t: float) -> float:
+        return t / dt if dt > 0 and math.isfinite(dt) else math.inf
+
+    out = {"approach": steps(t_approach), "compression": steps(t_compress),
+           "relaxation": float(p.max_relax_steps)}
+    out["total"] = out["approach"] + out["compression"] + out["relaxation"]
+    out["time_step_s"] = dt
+    return out
+
+
+def check_step_budget(spec: RveSpec, max_steps: int = MAX_RVE_STEPS, flag: str = "--max-steps",
+                      what: str = "the RVE") -> dict:
+    """Refuse (:class:`ParameterError`, before any work) a spec whose
+    :func:`estimated_steps` exceed ``max_steps``, naming the fields that set them; returns
+    the estimate."""
+    est = estimated_steps(spec)
+    if not est["total"] <= max_steps:
+        p, m = spec.protocol, spec.material
+        speed = spec.sizes.r_mean if p.wall_speed is None else p.wall_speed
+        raise ParameterError(
+            f"{what}: about {est['total']:.3g} DEM steps (approach {est['approach']:.3g}, "
+            f"compression {est['compression']:.3g}, relaxation cap "
+            f"protocol.max_relax_steps = {p.max_relax_steps}), more than the step budget "
+            f"{max_steps:g} (raise {flag} if you mean it): the walls close at "
+            f"protocol.wall_speed = {speed:g} m/s with a time step of "
+            f"{est['time_step_s']:.3g} s, set by material.young_modulus = "
+            f"{m.young_modulus:g} Pa, material.density = {m.density:g} kg/m³, "
+            f"sizes.r_min = {spec.sizes.r_min:g} m and run.safety_factor or run.time_step")
+    return est
+
+
+def _over_budget(phase: str, steps: int, max_steps: int, eta: float | None = None) -> None:
+    """:class:`StepBudgetError` if the RVE would reach ``steps`` DEM steps, beyond the
+    budget."""
+    if steps > max_steps:
+        now = "" if eta is None else f", η = {eta:.4f} in the hull"
+        raise StepBudgetError(f"the RVE would go past its step budget of {max_steps} DEM "
+                              f"steps in the {phase} (to {steps} steps{now}): raise "
+                              "--max-steps if you mean it")
+
+
 def compress(sim: DemSimulation, target: float, settings: ProtocolSettings,
-             progress: Progress | None = None) -> tuple[int, float]:
-    """Move the walls until η in the hull reaches ``target``; returns (steps, η at stop)."""
+             progress: Progress | None = None, max_steps: int | None = None,
+             done: int = 0) -> tuple[int, float]:
+    """Move the walls until η in the hull reaches ``target``; returns (steps, η at stop).
+    ``max_steps``: the budget of the whole RVE, of which ``done`` steps are spent
+    (:class:`StepBudgetError` past it)."""
     steps = 0
     last: tuple[int, float] | None = None
     tol = settings.porosity_tolerance
     interval = _check_cap(sim, settings)
+    eta: float | None = None
     while True:
+        if max_steps is not None:  # a chunk runs whole or not at all: the same RVE either way
+            _over_budget("compression", done + steps + interval, max_steps, eta)
         report = sim.run(interval)
         steps += report.steps
         eta = _hull_porosity(sim, settings)
@@ -253,10 +379,10 @@ def compress(sim: DemSimulation, target: float, settings: ProtocolSettings,
 
 
 def approach(sim: DemSimulation, speed: float, box_porosity: float,
-             progress: Progress | None = None) -> int:
+             progress: Progress | None = None, max_steps: int | None = None) -> int:
     """Run the walls ``speed / (their speed)`` times faster until the box porosity is
     ``box_porosity`` (nothing if it is already below), then back at their own speed;
-    returns the steps."""
+    returns the steps (:class:`StepBudgetError` before any if they exceed ``max_steps``)."""
     velocity = sim.walls.velocity.copy()
     try:
         steps = steps_to_box_porosity(sim, box_porosity)
@@ -266,6 +392,8 @@ def approach(sim: DemSimulation, speed: float, box_porosity: float,
         return 0
     sim.walls.velocity[:] = velocity * (speed / float(np.max(np.abs(velocity))))
     steps = steps_to_box_porosity(sim, box_porosity)
+    if max_steps is not None:
+        _over_budget("fast approach", steps, max_steps)
     report = sim.run(steps)
     sim.walls.velocity[:] = velocity
     if progress is not None:
@@ -285,14 +413,17 @@ def _check_cap(sim: DemSimulation, settings: ProtocolSettings) -> int:
 
 def relax(sim: DemSimulation, settings: RelaxationSettings,
           progress: Progress | None = None,
-          stable_contacts: bool = False) -> tuple[int, bool, float, float]:
+          stable_contacts: bool = False, max_steps: int | None = None,
+          done: int = 0) -> tuple[int, bool, float, float]:
     """Run with the walls fixed to equilibrium; returns (steps, converged, ratios...).
 
     Equilibrium: kinetic/elastic energy below ``kinetic_ratio`` and mean |Σf| / mean normal
     force below ``unbalanced_ratio``, checked every ``relax_check_steps``. With
     ``stable_contacts`` also the set of touching pairs unchanged over the last check interval:
     the two ratios are means and hold while a few disks are still falling off their last
-    contact or closing one, which changes the conductance network a heat run rests on."""
+    contact or closing one, which changes the conductance network a heat run rests on.
+    ``max_steps``: the budget of the whole RVE, of which ``done`` steps are spent
+    (:class:`StepBudgetError` if it would end before the relaxation's own cap)."""
     steps = 0
     kinetic, unbalanced = equilibrium_ratios(sim)
     contacts = _touching(sim) if stable_contacts else None
@@ -305,7 +436,10 @@ def relax(sim: DemSimulation, settings: RelaxationSettings,
     while steps < settings.max_relax_steps:
         if met():
             return steps, True, kinetic, unbalanced
-        report = sim.run(min(settings.relax_check_steps, settings.max_relax_steps - steps))
+        chunk = min(settings.relax_check_steps, settings.max_relax_steps - steps)
+        if max_steps is not None:  # a chunk runs whole or not at all: the same RVE either way
+            _over_budget("relaxation", done + steps + chunk, max_steps)
+        report = sim.run(chunk)
         steps += report.steps
         kinetic, unbalanced = equilibrium_ratios(sim)
         if contacts is not None:
@@ -322,8 +456,12 @@ def _touching(sim: DemSimulation) -> np.ndarray:
     return np.sort(pairs[:, 0] * sim.particles.n + pairs[:, 1])
 
 
-def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
-    """Make one RVE (docs/method.md §3 steps 1–5). Mechanics only: temperature is never touched."""
+def run_rve(spec: RveSpec, progress: Progress | None = None,
+            max_steps: int | None = MAX_RVE_STEPS) -> RveResult:
+    """Make one RVE (docs/method.md §3 steps 1–5). Mechanics only: temperature is never touched.
+
+    ``max_steps``: the budget of DEM steps in all (None: none); past it the run stops with
+    :class:`StepBudgetError` (:func:`check_step_budget` refuses a spec before it starts)."""
     p = spec.protocol
     t0 = time.perf_counter()
     sim = compression_scene(n=spec.particles, initial_porosity=p.initial_porosity,
@@ -333,14 +471,17 @@ def run_rve(spec: RveSpec, progress: Progress | None = None) -> RveResult:
     approach_steps = 0
     if p.approach_speed is not None:
         until = max(p.approach_porosity, spec.porosity + APPROACH_MARGIN)
-        approach_steps = approach(sim, p.approach_speed, until, progress)
+        approach_steps = approach(sim, p.approach_speed, until, progress, max_steps)
         if p.approach_quench:
             sim.particles.velocity[:] = 0.0
             sim.particles.spin[:] = 0.0
-    compression_steps, eta_stop = compress(sim, spec.porosity, p, progress)
+    compression_steps, eta_stop = compress(sim, spec.porosity, p, progress, max_steps,
+                                           approach_steps)
     compression_steps += approach_steps
     t1 = time.perf_counter()
-    relax_steps, converged, kinetic, unbalanced = relax(sim, p, progress)
+    relax_steps, converged, kinetic, unbalanced = relax(sim, p, progress,
+                                                        max_steps=max_steps,
+                                                        done=compression_steps)
     t2 = time.perf_counter()
     h = measure(sim, p.overlap_corrected)
     t3 = time.perf_counter()

@@ -11,15 +11,32 @@ from ..contracts.errors import ParameterError, describe_validation_error
 # rve/cli.py imports this module at `grainheat --help`: the RVE protocol (numba, scipy), tqdm,
 # numpy and h5py are imported in the functions that use them
 
+MAX_RVE_STEPS = 20_000_000  # default step budget of one RVE (--max-steps), DEM steps in all;
+                            # the estimates (relaxation cap included): a default 500-disk RVE
+                            # 0.4 M, one of MAX_PARTICLES disks at the method's wall speed all
+                            # the way 3.2 M
+FLAGS = {"particles": "--particles", "porosity": "--porosity", "ratio": "--ratio",
+         "seed": "--seed"}
+
 
 def make_spec(**values):
-    """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError`."""
+    """An :class:`RveSpec`, with a bad value reported as :class:`ParameterError` naming the
+    command line flag that gave it."""
     from .protocol import RveSpec  # noqa: PLC0415 (start-up of --help: numba, scipy)
 
     try:
         return RveSpec(**values)
     except ValidationError as err:
-        raise ParameterError(describe_validation_error(RveSpec, err)) from None
+        errors = err.errors()
+        if errors and not errors[0]["loc"]:  # RveSpec's own check over several fields, run
+            # once every field passed: its message starts with the field it names
+            message = "; ".join(e["msg"].removeprefix("Value error, ") for e in errors)
+            for field, flag in FLAGS.items():
+                if message.startswith(f"{field}: ") and field in values:
+                    message = flag + message[len(field):]
+        else:
+            message = describe_validation_error(RveSpec, err, FLAGS)
+        raise ParameterError(message) from None
 
 
 class PhaseBar:
@@ -41,14 +58,18 @@ class PhaseBar:
 
 
 def run_with_bar(args):
-    """The RVE of ``args.particles, .porosity, .ratio, .seed``, with the phase progress bar."""
-    from .protocol import run_rve  # noqa: PLC0415 (start-up of --help: numba, scipy)
+    """The RVE of ``args.particles, .porosity, .ratio, .seed``, with the phase progress bar,
+    within the step budget ``args.max_steps`` (default :data:`MAX_RVE_STEPS`): a spec whose
+    estimate is above it is refused before any work."""
+    from .protocol import check_step_budget, run_rve  # noqa: PLC0415 (start-up of --help: numba, scipy)
 
     spec = make_spec(particles=args.particles, porosity=args.porosity, ratio=args.ratio,
                      seed=args.seed)
+    max_steps = getattr(args, "max_steps", None) or MAX_RVE_STEPS
+    check_step_budget(spec, max_steps)
     bar = PhaseBar(spec.porosity)
     try:
-        return run_rve(spec, progress=bar)
+        return run_rve(spec, progress=bar, max_steps=max_steps)
     finally:
         bar.close()
 

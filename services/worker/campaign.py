@@ -25,7 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..contracts.limits import MAX_PARTICLES, MAX_SPECS
 from ..dem.params import Material, SizeDistribution
-from ..rve.protocol import ProtocolSettings, RveSpec
+from ..rve.protocol import ProtocolSettings, RveSpec, check_step_budget
+from ..rve.runner import MAX_RVE_STEPS
 from ..toml_config import load_toml_model, validation_lines
 
 
@@ -49,7 +50,10 @@ class Range(BaseModel):
         return self
 
     def count(self) -> int:
-        return int(round((self.stop - self.start) / self.step)) + 1
+        """Levels from start to stop; a step so small that they cannot be counted gives a
+        count above any cap (``--max-specs`` refuses it, naming porosities)."""
+        levels = (self.stop - self.start) / self.step
+        return int(round(levels)) + 1 if levels < 2**62 else 2**62
 
 
 class Count(BaseModel):
@@ -106,6 +110,21 @@ class Campaign(BaseModel):
             return [1.0] if r.count == 1 else np.linspace(1.0, 0.0, r.count).round(12).tolist()
         return list(r)
 
+    def check_step_budget(self, max_steps: int = MAX_RVE_STEPS) -> None:
+        """Refuse, before anything is enqueued, a campaign whose RVEs would take more DEM
+        steps each than ``max_steps`` (CampaignError naming the fields that set them)."""
+        seen = set()
+        for spec in self.specs():
+            shape = (spec.porosity, spec.ratio)
+            if shape in seen:  # the estimate depends on the target and the ratio only
+                continue
+            seen.add(shape)
+            try:
+                check_step_budget(spec, max_steps, what=f"the RVE of porosity {spec.porosity:g}"
+                                  f" and ratio {spec.ratio:g}")
+            except ValueError as err:
+                raise CampaignError(str(err)) from None
+
     def specs(self) -> list[RveSpec]:
         """One spec per (porosity, ratio), seeds seed, seed + 1, … in that order."""
         out = []
@@ -121,9 +140,10 @@ PRESETS = {"paper": Campaign(name="paper")}
 
 
 def load_campaign(path: Path, max_specs: int = MAX_SPECS,
-                  max_particles: int = MAX_PARTICLES) -> Campaign:
-    """Read a campaign TOML; any bad field, or a size above the caps, raises
-    :class:`CampaignError` naming it."""
+                  max_particles: int = MAX_PARTICLES,
+                  max_steps: int = MAX_RVE_STEPS) -> Campaign:
+    """Read a campaign TOML; any bad field, a size above the caps, or RVEs above the step
+    budget raise :class:`CampaignError` naming it."""
     campaign = load_toml_model(path, Campaign, CampaignError)
     try:
         campaign.check_limits(max_specs, max_particles)
@@ -133,4 +153,8 @@ def load_campaign(path: Path, max_specs: int = MAX_SPECS,
         campaign.specs()
     except ValidationError as err:
         raise CampaignError(f"{path}: " + validation_lines(err)) from None
+    try:
+        campaign.check_step_budget(max_steps)
+    except CampaignError as err:
+        raise CampaignError(f"{path}: {err}") from None
     return campaign

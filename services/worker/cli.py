@@ -12,6 +12,7 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction) -> None:
     from grainheat.services.cli_common import add_json_flag
     from grainheat.services.contracts.limits import LEASE_S, MAX_PARTICLES, MAX_SPECS
+    from grainheat.services.rve.runner import MAX_RVE_STEPS
 
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")
@@ -23,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help=f"refuse a campaign of more RVEs (default {MAX_SPECS})")
     plan.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
                       help=f"refuse RVEs of more disks (default {MAX_PARTICLES})")
+    plan.add_argument("--max-steps", type=int, default=MAX_RVE_STEPS,
+                      help=f"step budget: refuse a campaign whose RVEs are estimated to take "
+                           f"more DEM steps each (approach, compression, relaxation cap; "
+                           f"default {MAX_RVE_STEPS:,})")
     _db_flag(plan, "SQLite file, created if missing")
     add_json_flag(plan)
     plan.set_defaults(func=cmd_plan)
@@ -33,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--max-attempts", type=int, default=3,
                      help="tries of a job that fails by itself (default 3); a job whose "
                           "coordinator or worker died is re-queued without counting one")
+    run.add_argument("--max-steps", type=int, default=MAX_RVE_STEPS,
+                     help=f"step budget of each RVE: a job that would go past this many DEM "
+                          f"steps stops and fails (default {MAX_RVE_STEPS:,})")
     run.add_argument("--lease", type=float, default=LEASE_S, metavar="SECONDS",
                      help=f"lease of each running job, renewed every quarter of it; another "
                           f"coordinator takes a job over only after its lease expired "
@@ -67,11 +75,14 @@ def _store(args, create: bool = False):
 def cmd_plan(args: argparse.Namespace) -> dict:
     from .campaign import PRESETS, load_campaign
 
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps: need >= 1, got {args.max_steps}")
     if args.preset:
         campaign = PRESETS[args.preset]
         campaign.check_limits(args.max_specs, args.max_particles)
+        campaign.check_step_budget(args.max_steps)
     else:
-        campaign = load_campaign(args.file, args.max_specs, args.max_particles)
+        campaign = load_campaign(args.file, args.max_specs, args.max_particles, args.max_steps)
     specs = campaign.specs()
     with _store(args, create=True) as store:
         added = store.enqueue(specs, campaign.name)
@@ -89,6 +100,8 @@ def cmd_run(args: argparse.Namespace) -> dict:
         raise ValueError(f"--max-attempts: need >= 1, got {args.max_attempts}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers: need >= 1, got {args.workers}")
+    if args.max_steps < 1:
+        raise ValueError(f"--max-steps: need >= 1, got {args.max_steps}")
     if not (math.isfinite(args.lease) and args.lease >= 0.2):
         raise ValueError(f"--lease: need a finite number >= 0.2 s, got {args.lease}")
     slots = None if args.scheduler else (args.workers or os.cpu_count() or 1)
@@ -105,7 +118,7 @@ def cmd_run(args: argparse.Namespace) -> dict:
                 bar.update(n)
 
             result = run_campaign(store, executor, args.max_attempts, where, progress,
-                                  slots=slots, lease_s=args.lease)
+                                  slots=slots, lease_s=args.lease, max_steps=args.max_steps)
         result["db"] = str(store.path)
         return result
 

@@ -25,6 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from grainheat.db.store import LEASE_S, Store
+from grainheat.services.rve.runner import MAX_RVE_STEPS
 
 from .run import execute
 
@@ -49,17 +50,31 @@ class Heartbeat(threading.Thread):
         self.halt = threading.Event()
 
     def run(self) -> None:
-        with Store(self.path, create=False) as store:
-            while not self.halt.wait(self.lease_s / 4):
-                try:
-                    store.heartbeat(self.worker, self.lease_s)
-                except sqlite3.OperationalError as err:  # busy past the timeout: next beat
-                    log.warning("lease heartbeat failed: %s", err)
+        try:
+            with Store(self.path, create=False) as store:
+                while not self.halt.wait(self.lease_s / 4):
+                    try:
+                        store.heartbeat(self.worker, self.lease_s)
+                    except sqlite3.OperationalError as err:  # busy or full: the next beat
+                        log.warning("lease heartbeat failed: %s", err)
+        except (sqlite3.Error, OSError, RuntimeError, ValueError) as err:  # cannot even open
+            log.warning("lease heartbeat stopped: %s; the leases expire unless renewed", err)
+
+
+def _release(store: Store, worker: str, lease_s: float) -> None:
+    """Put this coordinator's jobs back (no attempt counted). If the database cannot take
+    the write (a full disk, a lock held past the timeout), say so and go on: the leases
+    expire within ``lease_s`` and the next run takes the jobs over, so nothing is lost."""
+    try:
+        store.release_owned(worker, "lost")
+    except sqlite3.Error as err:
+        log.warning("could not put the running jobs back (%s): their leases expire within "
+                    "%g s and the next run takes them over", err, lease_s)
 
 
 def run_campaign(store: Store, executor: Executor, max_attempts: int = 3, where: str = "",
                  progress=None, slots: int | None = None, lease_s: float = LEASE_S,
-                 worker: str | None = None) -> dict:
+                 worker: str | None = None, max_steps: int = MAX_RVE_STEPS) -> dict:
     """Run every runnable job; returns counts, failures and timings.
 
     Args:
@@ -67,6 +82,7 @@ def run_campaign(store: Store, executor: Executor, max_attempts: int = 3, where:
             stay pending for this or another coordinator.
         lease_s: lease of each running job, s, renewed every lease_s / 4 while it runs.
         worker: the lease owner's id (default :func:`coordinator_id`).
+        max_steps: the step budget of each RVE; a job past it fails by itself (an attempt).
     """
     t0 = time.perf_counter()
     worker = worker or coordinator_id()
@@ -87,7 +103,7 @@ def run_campaign(store: Store, executor: Executor, max_attempts: int = 3, where:
                 for key, spec_json in rows:  # a row another coordinator took is skipped
                     token = store.claim(key, worker, max_attempts, lease_s)
                     if token is not None:
-                        futures[executor.submit(execute, spec_json)] = (key, token)
+                        futures[executor.submit(execute, spec_json, max_steps)] = (key, token)
                         submitted += 1
             if not futures:
                 if store.counts()["running"] == 0:
@@ -121,13 +137,13 @@ def run_campaign(store: Store, executor: Executor, max_attempts: int = 3, where:
     except BrokenProcessPool as err:
         for f in futures:
             f.cancel()
-        store.release_owned(worker, "lost")
+        _release(store, worker, lease_s)
         raise WorkerLost(f"a worker process died ({err}); nothing is lost: run the campaign "
                          "again to finish the missing jobs") from None
     except BaseException:
         for f in futures:
             f.cancel()
-        store.release_owned(worker, "lost")
+        _release(store, worker, lease_s)
         raise
     finally:
         beat.halt.set()

@@ -8,16 +8,18 @@ import signal
 import sys
 
 from ..rve.protocol import RveResult, RveSpec, run_rve
+from ..rve.runner import MAX_RVE_STEPS
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _watching = False
 
 
-def execute(spec_json: str) -> RveResult:
-    """Run the RVE of a spec given as JSON (docs/method.md §3); the coordinator stores the
-    result."""
+def execute(spec_json: str, max_steps: int = MAX_RVE_STEPS) -> RveResult:
+    """Run the RVE of a spec given as JSON (docs/method.md §3) within the step budget
+    ``max_steps`` (past it: ``StepBudgetError``, the job's own failure); the coordinator
+    stores the result."""
     die_with_parent()
-    return run_rve(RveSpec.model_validate_json(spec_json))
+    return run_rve(RveSpec.model_validate_json(spec_json), max_steps=max_steps)
 
 
 def die_with_parent() -> bool:

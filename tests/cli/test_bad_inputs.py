@@ -117,6 +117,37 @@ CASES = [
      None, "--nworkers"),
     ("campaign run --lease nan", ["campaign", "run", "--db", "{d}/c.db", "--lease", "nan"],
      "PLAN", "--lease"),
+    # issue 25: inputs that ran for ever or ended in `internal error`
+    ("campaign wall speed 1e-12", ["campaign", "plan", "--file", "{f}", "--db", "{d}/c.db"],
+     CAMPAIGN + "[protocol]\nwall_speed = 1e-12\n", "protocol.wall_speed = 1e-12"),
+    ("campaign Young's modulus 1e300", ["campaign", "plan", "--file", "{f}", "--db",
+                                        "{d}/c.db"],
+     CAMPAIGN + "[material]\nyoung_modulus = 1e300\n", "material.young_modulus = 1e+300"),
+    ("paper preset above a step budget", ["campaign", "plan", "--preset", "paper", "--db",
+                                          "{d}/c.db", "--max-steps", "1000"], None,
+     "--max-steps"),
+    ("rve above its step budget", ["rve", "--particles", "40", "--max-steps", "1000"], None,
+     "--max-steps"),
+    ("rve --max-steps 0", ["rve", "--max-steps", "0"], None, "--max-steps"),
+    ("campaign run --max-steps 0", ["campaign", "run", "--db", "{d}/c.db", "--max-steps",
+                                    "0"], "PLAN", "--max-steps"),
+    ("campaign step 1e-320", ["campaign", "plan", "--file", "{f}", "--db", "{d}/c.db"],
+     'name = "x"\nporosities = {start = 0.10, stop = 0.18, step = 1e-320}\n', "--max-specs"),
+    ("fvm dt 5e-324", ["fvm", "run", "{f}"], scene(("dt = 1.0", "dt = 5e-324")), "time: dt"),
+    ("fvm first step 5e-324 of a tolerance run", ["fvm", "run", "{f}"],
+     scene(("dt = 1.0", "dt = 5e-324\ntolerance = 0.01")), "time: dt"),
+    ("http url with a broken IPv6 host", ["fvm", "run", "{f}"],
+     scene(('provider = "field"', 'provider = "http"\nurl = "http://[::1"')),
+     "conductivity.url"),
+    ("http url with port 99999", ["fvm", "run", "{f}"],
+     scene(('provider = "field"', 'provider = "http"\nurl = "http://127.0.0.1:99999"')),
+     "conductivity.url"),
+    ("rve seed 2**64", ["rve", "--seed", "18446744073709551616"], None, "--seed"),
+    ("rve porosity 1e-300", ["rve", "--porosity", "1e-300"], None, "--porosity"),
+    ("scene nested 5e4 deep", ["fvm", "run", "{f}"], "a = " + "[" * 50_000 + "]" * 50_000,
+     "nested"),
+    ("campaign nested 100 deep", ["campaign", "plan", "--file", "{f}", "--db", "{d}/c.db"],
+     'name = "x"\nporosities = ' + "[" * 100 + "0.12" + "]" * 100, "nested"),
 ]
 
 
@@ -141,3 +172,18 @@ def test_bad_input_is_refused_with_exit_2_naming_the_field(tmp_path, capsys, nam
     assert code == 2, err
     assert out == "" and "internal error" not in err and "Traceback" not in err
     assert expect.replace("{f}", str(path)) in err, err
+
+
+@pytest.mark.parametrize("where, text", [
+    ("microstructure.porosity", scene(("porosity = 0.13", 'porosity = "' + "x" * 20_000_000
+                                       + '"'))),
+    ("conductivity.url", scene(('provider = "field"',
+                                'provider = "http"\nurl = "' + "x" * 20_000_000 + '"'))),
+])
+def test_a_20_mb_bad_value_is_named_but_not_echoed_in_full(tmp_path, capsys, where, text):
+    path = tmp_path / "big.toml"
+    path.write_text(text)
+    code = main(["fvm", "run", str(path), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and where in err and "internal error" not in err
+    assert len(err) < 10_000 and "more characters" in err

@@ -25,10 +25,10 @@ def test_rve_json_is_one_object_and_out_writes_packing_and_figure(tmp_path):
 
 
 @pytest.mark.parametrize("args, expect", [
-    (("rve", "--porosity", "0.7"), "RveSpec.porosity"),
-    (("rve", "--ratio", "2"), "RveSpec.ratio"),
-    (("rve", "--particles", "1"), "RveSpec.particles"),
-    (("rve", "--porosity", "nan"), "RveSpec.porosity"),
+    (("rve", "--porosity", "0.7"), "--porosity"),
+    (("rve", "--ratio", "2"), "--ratio"),
+    (("rve", "--particles", "1"), "--particles"),
+    (("rve", "--porosity", "nan"), "--porosity"),
 ])
 def test_bad_input_is_a_clear_error_without_traceback(args, expect):
     out = _run(*args, "--json")

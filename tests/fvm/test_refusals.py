@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from grainheat.clients.fvm.scene import Scene, SceneError
+from grainheat.clients.fvm.scene import BYTES_PER_CELL, Scene, SceneError
 from grainheat.clients.fvm.simulation import run_scene
 
 BASE = tomllib.loads((Path(__file__).resolve().parents[2] / "clients" / "scenes" /
@@ -94,3 +94,18 @@ def test_a_full_tensor_is_checked_though_not_guaranteed_and_its_excursion_report
                for w in bad["solver"]["warnings"])
     mild = run(0.25)["maximum_principle"]
     assert mild["checked"] and not mild["guaranteed"] and mild["held"]
+
+
+def test_the_memory_estimate_of_a_tolerance_run_does_not_count_end_over_dt(capsys):
+    """With a tolerance dt is only the first step (issue 25): end / dt = 5·10⁹ steps of
+    series (160 GB) refused a run that takes a few hundred steps. The estimate counts the
+    cells and the output fields; the run itself goes through the dispatcher."""
+    scene = _scene("euler", 1e-6, 5000.0)
+    adaptive = scene.model_copy(update={"time": scene.time.model_copy(
+        update={"tolerance": 0.5})})
+    cells = 10 * 4
+    assert adaptive.memory_estimate() == BYTES_PER_CELL * cells + 8 * cells * 2
+    assert scene.memory_estimate() > 1e10  # the fixed-step run does store 5·10⁹ steps
+    adaptive.check_limits()
+    with pytest.raises(SceneError, match="GiB"):
+        scene.check_limits(max_steps=10**10)

@@ -7,7 +7,16 @@ import numpy as np
 import pytest
 
 from grainheat.db.h5 import read_rve_arrays, save_rve
-from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
+from grainheat.services.contracts.errors import ParameterError
+from grainheat.services.dem.params import Material
+from grainheat.services.rve.protocol import (
+    ProtocolSettings,
+    RveSpec,
+    StepBudgetError,
+    check_step_budget,
+    estimated_steps,
+    run_rve,
+)
 
 FAST = ProtocolSettings(wall_speed=0.02)
 
@@ -67,3 +76,55 @@ def test_packing_round_trips_through_hdf5(tmp_path):
     assert back["key"] == result.spec.key()
     assert back["summary"]["porosity"] == result.homogenized.porosity
     assert not [k for k in __import__("h5py").File(path, "r") if k.endswith(".partial")]
+
+
+# ---------------------------------------------------------------- the step budget (issue 25)
+@pytest.mark.parametrize("changes, named", [
+    ({"protocol": ProtocolSettings(wall_speed=1e-12)}, "protocol.wall_speed = 1e-12"),
+    ({"material": Material(young_modulus=1e300)}, "material.young_modulus = 1e+300"),
+    ({"material": Material(young_modulus=1e308)}, "material.young_modulus = 1e+308"),
+    ({"protocol": ProtocolSettings(max_relax_steps=10**12)}, "max_relax_steps = 1000000000000"),
+])
+def test_a_spec_that_would_run_for_ever_is_refused_before_any_work(changes, named):
+    """Each of these ran for minutes (still going at 60 s): the estimate refuses it at
+    once, naming the fields that set the step count."""
+    spec = RveSpec(particles=40, **changes)
+    with pytest.raises(ParameterError, match="more than the step budget") as refused:
+        check_step_budget(spec)
+    assert named in str(refused.value) and "--max-steps" in str(refused.value)
+
+
+@pytest.mark.parametrize("particles, ratio, approach", [(40, 1.0, 0.05), (100, 0.0, 0.05),
+                                                        (60, 0.5, None)])
+def test_the_estimate_bounds_the_steps_an_rve_takes(particles, ratio, approach):
+    """The estimate counts the walls' travel to a box porosity at the target and the
+    relaxation's whole cap: above the real count in all, and for the approach and the
+    compression within 20 % of theirs (measured 0.98-1.09 over 40-500 disks)."""
+    spec = RveSpec(particles=particles, ratio=ratio, seed=4,
+                   protocol=ProtocolSettings(wall_speed=0.02, approach_speed=approach))
+    estimate, result = estimated_steps(spec), run_rve(spec)
+    assert result.compression_steps + result.relaxation_steps <= estimate["total"]
+    assert 0.8 * result.compression_steps < estimate["approach"] + estimate["compression"] \
+        < 1.2 * result.compression_steps
+
+
+def test_an_rve_past_its_budget_stops_and_one_within_it_is_the_same_rve():
+    """A chunk of steps runs whole or not at all, so a budget never changes an RVE: it is
+    bit for bit the unbudgeted one, or a StepBudgetError naming the phase."""
+    spec = RveSpec(particles=40, porosity=0.14, seed=6, protocol=FAST)
+    free = run_rve(spec, max_steps=None)
+    spent = free.compression_steps + free.relaxation_steps
+    same = run_rve(spec, max_steps=spent)
+    assert np.array_equal(same.position, free.position) and same.converged == free.converged
+    with pytest.raises(StepBudgetError, match="step budget of 5000 DEM steps in the"):
+        run_rve(spec, max_steps=5000)
+    with pytest.raises(StepBudgetError, match="in the relaxation"):
+        run_rve(spec, max_steps=free.compression_steps)
+
+
+def test_a_target_below_ten_tolerances_is_refused():
+    """`--porosity 1e-300` stopped at η = 0.0009 with no word: the stop band
+    [target, target + tolerance] cannot tell such a target from 0."""
+    with pytest.raises(ValueError, match="below 10 × protocol.porosity_tolerance"):
+        RveSpec(porosity=1e-300)
+    RveSpec(porosity=1e-4, protocol=ProtocolSettings(porosity_tolerance=1e-5))  # finer: fine
