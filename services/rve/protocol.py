@@ -55,7 +55,7 @@ from ..dem.integrate import critical_time_step
 from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.thermal import overlap_chords
 from .classify import considered, touches_wall
-from .compression import compression_scene, steps_to_box_porosity
+from .compression import compression_scene, steps_to_box_porosity, wall_velocities
 from .homogenize import Homogenized, homogenize
 from .hull import HullError
 from .runner import MAX_RVE_STEPS
@@ -70,11 +70,17 @@ class StepBudgetError(RuntimeError):
     """An RVE ran out of its step budget (``max_steps``) before it was done."""
 
 
-def spec_key(spec: BaseModel, code_version: str) -> str:
+def spec_key(spec: BaseModel, code_version: str, omit_unset: tuple[str, ...] = ()) -> str:
     """sha256 of a spec's canonical JSON and the code version (DESIGN.md, Contracts): the key of
-    an RVE in the database and of a packing's file."""
-    canonical = json.dumps({"spec": spec.model_dump(mode="json"), "code": code_version},
-                           sort_keys=True, separators=(",", ":"))
+    an RVE in the database and of a packing's file. Fields in ``omit_unset`` are left out
+    while they are None: a field added to a spec later keeps the keys of every spec made
+    before it (and so the databases that hold them)."""
+    data = spec.model_dump(mode="json")
+    for name in omit_unset:
+        if data.get(name) is None:
+            data.pop(name, None)
+    canonical = json.dumps({"spec": data, "code": code_version}, sort_keys=True,
+                           separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()
 
 
@@ -129,6 +135,12 @@ class RveSpec(BaseModel):
     porosity: float = Field(0.13, gt=0, lt=0.5, description="target porosity in the hull")
     ratio: float = Field(1.0, ge=0, le=1,
                          description="horizontal/vertical wall speed: 1 isotropic, 0 horizontal")
+    turn: float | None = Field(
+        None, gt=0, lt=0.2,
+        description="a turning strain path: compress at `ratio` to the porosity target + turn, "
+                    "then with the axes swapped (horizontal walls at full speed, vertical ones "
+                    "at ratio × speed) to the target; the last strain sets the stress, the "
+                    "whole path the fabric (None: one stretch, the method's)")
     seed: int = Field(1, ge=0, le=MAX_SEED, description="seed of the radii and of the layout")
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
@@ -149,8 +161,9 @@ class RveSpec(BaseModel):
         return self
 
     def key(self) -> str:
-        """sha256 of the canonical spec and the code version (DESIGN.md, Contracts)."""
-        return spec_key(self, CODE_VERSION)
+        """sha256 of the canonical spec and the code version (DESIGN.md, Contracts); without a
+        ``turn``, the key it had before the field existed."""
+        return spec_key(self, CODE_VERSION, omit_unset=("turn",))
 
 
 @dataclass
@@ -272,6 +285,9 @@ def estimated_steps(spec: RveSpec) -> dict:
     walls' travel from the initial box to the end of the fast approach and then to a box
     porosity equal to the target (the hull's porosity reaches the target a little earlier),
     over the time step of the material and radii, plus the relaxation's cap.
+
+    A turning path (``spec.turn``) is estimated as one stretch at ``ratio``: its last stretch,
+    a few % of porosity, is short against the budget.
 
     Returns {"approach", "compression", "relaxation", "total"} (steps, floats: a hopeless
     spec gives inf) and "time_step_s"."""
@@ -469,14 +485,22 @@ def run_rve(spec: RveSpec, progress: Progress | None = None,
                             material=spec.material, sizes=spec.sizes,
                             settings=spec.run.model_copy(update={"thermal": False}))
     approach_steps = 0
+    first_target = spec.porosity + (spec.turn or 0.0)
     if p.approach_speed is not None:
-        until = max(p.approach_porosity, spec.porosity + APPROACH_MARGIN)
+        until = max(p.approach_porosity, first_target + APPROACH_MARGIN)
         approach_steps = approach(sim, p.approach_speed, until, progress, max_steps)
         if p.approach_quench:
             sim.particles.velocity[:] = 0.0
             sim.particles.spin[:] = 0.0
-    compression_steps, eta_stop = compress(sim, spec.porosity, p, progress, max_steps,
+    compression_steps, eta_stop = compress(sim, first_target, p, progress, max_steps,
                                            approach_steps)
+    if spec.turn is not None:  # the axes swapped for the last stretch
+        x_speed, _, y_speed, _ = wall_velocities(
+            spec.sizes.r_mean if p.wall_speed is None else p.wall_speed, spec.ratio)
+        sim.walls.velocity[:] = (y_speed, -y_speed, x_speed, -x_speed)
+        turned, eta_stop = compress(sim, spec.porosity, p, progress, max_steps,
+                                    approach_steps + compression_steps)
+        compression_steps += turned
     compression_steps += approach_steps
     t1 = time.perf_counter()
     relax_steps, converged, kinetic, unbalanced = relax(sim, p, progress,

@@ -62,7 +62,8 @@ class Count(BaseModel):
 
 
 class Campaign(BaseModel):
-    """A grid of target porosities × wall-speed ratios (docs/method.md §4)."""
+    """A grid of target porosities × wall-speed ratios (docs/method.md §4), optionally × the
+    turns of a turning strain path (``RveSpec.turn``; None: the method's one stretch)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
     name: str = Field(min_length=1)
@@ -70,6 +71,9 @@ class Campaign(BaseModel):
     seed: int = Field(1000, ge=0, le=MAX_SEED)
     porosities: list[float] | Range = Range(start=0.10, stop=0.18, step=0.005)
     ratios: list[float] | Count = Count(count=8)
+    turns: list[float | None] = Field([None], min_length=1,
+                                      description="porosity margins where the strain path "
+                                                  "turns (None: no turn)")
     material: Material = Material()
     sizes: SizeDistribution = SizeDistribution()
     protocol: ProtocolSettings = ProtocolSettings()
@@ -85,13 +89,13 @@ class Campaign(BaseModel):
         """Number of RVEs, without building them."""
         p, r = self.porosities, self.ratios
         return ((p.count() if isinstance(p, Range) else len(p))
-                * (r.count if isinstance(r, Count) else len(r)))
+                * (r.count if isinstance(r, Count) else len(r)) * len(self.turns))
 
     def check_limits(self, max_specs: int = MAX_SPECS,
                      max_particles: int = MAX_PARTICLES) -> None:
         """Refuse, before anything is built, a campaign above the caps (CampaignError)."""
         if self.size() > max_specs:
-            raise CampaignError(f"porosities × ratios: {self.size()} RVEs, more than the "
+            raise CampaignError(f"porosities × ratios × turns: {self.size()} RVEs, more than the "
                                 f"limit {max_specs} (fewer levels, or raise "
                                 "--max-specs)")
         if self.particles > max_particles:
@@ -116,7 +120,8 @@ class Campaign(BaseModel):
         seen = set()
         for spec in self.specs():
             shape = (spec.porosity, spec.ratio)
-            if shape in seen:  # the estimate depends on the target and the ratio only
+            if shape in seen:  # the estimate depends on the target and the ratio only (a
+                # turn is estimated as one stretch)
                 continue
             seen.add(shape)
             try:
@@ -126,17 +131,25 @@ class Campaign(BaseModel):
                 raise CampaignError(str(err)) from None
 
     def specs(self) -> list[RveSpec]:
-        """One spec per (porosity, ratio), seeds seed, seed + 1, … in that order."""
+        """One spec per (porosity, ratio, turn), seeds seed, seed + 1, … in that order."""
         out = []
-        for i, (eta, ratio) in enumerate((e, r) for e in self.porosity_levels()
-                                         for r in self.ratio_levels()):
-            out.append(RveSpec(particles=self.particles, porosity=eta, ratio=ratio,
+        for i, (eta, ratio, turn) in enumerate((e, r, t) for e in self.porosity_levels()
+                                               for r in self.ratio_levels()
+                                               for t in self.turns):
+            out.append(RveSpec(particles=self.particles, porosity=eta, ratio=ratio, turn=turn,
                                seed=self.seed + i, material=self.material, sizes=self.sizes,
                                protocol=self.protocol))
         return out
 
 
-PRESETS = {"paper": Campaign(name="paper")}
+PRESETS = {
+    "paper": Campaign(name="paper"),
+    # RVEs whose stress anisotropy is set apart from their fabric: a horizontal (or mixed)
+    # compression that turns vertical for its last 1–4 % of porosity (docs/method.md §4)
+    "paths": Campaign(name="paths", seed=5000, porosities=Range(start=0.10, stop=0.18,
+                                                                step=0.01),
+                      ratios=[0.0, 0.25, 0.5], turns=[0.01, 0.02, 0.04]),
+}
 
 
 def load_campaign(path: Path, max_specs: int = MAX_SPECS,

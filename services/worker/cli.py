@@ -18,7 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")
     plan = campaign.add_parser("plan", help="enqueue the specs of a preset or a TOML file")
     source = plan.add_mutually_exclusive_group(required=True)
-    source.add_argument("--preset", choices=["paper"])
+    source.add_argument("--preset", choices=["paper", "paths"],  # campaign.PRESETS (a test)
+                        help="paper: the method's 136-RVE grid; paths: 81 RVEs whose strain path "
+                             "turns (their stress apart from their fabric)")
     source.add_argument("--file", type=Path, help="campaign TOML (services/worker/campaign.py)")
     plan.add_argument("--max-specs", type=int, default=MAX_SPECS,
                       help=f"refuse a campaign of more RVEs (default {MAX_SPECS})")

@@ -128,3 +128,38 @@ def test_a_target_below_ten_tolerances_is_refused():
     with pytest.raises(ValueError, match="below 10 × protocol.porosity_tolerance"):
         RveSpec(porosity=1e-300)
     RveSpec(porosity=1e-4, protocol=ProtocolSettings(porosity_tolerance=1e-5))  # finer: fine
+
+
+def test_every_shipped_spec_keeps_its_key():
+    """A field added to RveSpec later (``turn``) leaves the keys of the specs made before it:
+    every spec of the shipped database re-reads to the key it is stored under."""
+    import sqlite3
+
+    from grainheat.db.store import default_db_path
+
+    with sqlite3.connect(f"file:{default_db_path()}?mode=ro", uri=True) as conn:
+        rows = conn.execute("SELECT key, json FROM specs").fetchall()
+    assert len(rows) >= 100
+    assert all(RveSpec.model_validate_json(spec).key() == key for key, spec in rows)
+    assert RveSpec(turn=0.02).key() != RveSpec().key()
+
+
+def test_a_turning_strain_path_sets_the_stress_apart_from_the_fabric():
+    """Horizontal compression to η + 0.03, then vertical to η: the last strain loads the
+    vertical contacts (stress anisotropy s < 0) while the fabric keeps most of the horizontal
+    path (f above the one-stretch vertical RVE's); one stretch of horizontal compression has
+    s > 0. Both at the same seed and target, 300 disks."""
+    from grainheat.services.rve.stress import stress_descriptors
+
+    def s_and_f(**fields):
+        r = run_rve(RveSpec(particles=300, porosity=0.14, seed=7, **fields))
+        h = r.homogenized
+        d = stress_descriptors(r.position, r.radius, h.contacts[h.considered], h.hull_area,
+                               r.spec.material.young_modulus)
+        return d["stress_anisotropy"], h.scalar_fabric
+
+    s_one, f_one = s_and_f(ratio=0.0)
+    s_turn, f_turn = s_and_f(ratio=0.0, turn=0.03)
+    assert s_one > 0.05 and f_one > 0.02
+    assert s_turn < -0.05
+    assert f_turn > -0.5 * f_one  # the fabric does not follow the stress all the way

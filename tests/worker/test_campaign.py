@@ -23,6 +23,28 @@ def test_paper_preset_is_17_porosities_by_8_ratios_with_distinct_seeds():
     assert len({s.seed for s in specs}) == 136 and len({s.key() for s in specs}) == 136
 
 
+def test_the_paths_preset_turns_every_spec_and_shares_no_key_or_seed_with_the_paper():
+    paths, paper = PRESETS["paths"].specs(), PRESETS["paper"].specs()
+    assert len(paths) == 9 * 3 * 3 and {s.turn for s in paths} == {0.01, 0.02, 0.04}
+    assert not {s.key() for s in paths} & {s.key() for s in paper}
+    assert not {s.seed for s in paths} & {s.seed for s in paper}
+    assert all(s.turn is None for s in paper)
+
+
+def test_the_command_offers_exactly_the_presets():
+    """The CLI lists the presets by name (registering a command imports no RVE code)."""
+    import argparse
+
+    from grainheat.services.worker import cli
+
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    plan = parser._subparsers._group_actions[0].choices["campaign"]  # noqa: SLF001
+    plan = plan._subparsers._group_actions[0].choices["plan"]  # noqa: SLF001
+    preset = next(a for a in plan._actions if a.dest == "preset")  # noqa: SLF001
+    assert sorted(preset.choices) == sorted(PRESETS)
+
+
 def test_enqueue_is_idempotent(tmp_path, small_campaign):
     with Store(tmp_path / "db.sqlite") as store:
         assert store.enqueue(small_campaign.specs(), "small") == 4
