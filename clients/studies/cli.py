@@ -26,6 +26,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="folder for representativeness.{json,md} and the figures")
     add_json_flag(s)
     s.set_defaults(func=cmd_representativeness)
+    d = study.add_parser("descriptors",
+                         help="which inputs the surrogate needs: (η, f) against the stress "
+                              "descriptors, by test R² and by the validation scene's errors")
+    d.add_argument("--db", type=Path, default=None,
+                   help="the RVE database (default: the shipped one)")
+    d.add_argument("--packing", type=Path, nargs="+", default=None,
+                   help="packings to run the scene on (default: the shipped one)")
+    d.add_argument("--seed", type=int, default=0, help="seed of the split and the fits")
+    d.add_argument("--epochs", type=int, default=5000, help="most epochs per fit")
+    d.add_argument("--out", type=Path, default=None,
+                   help="folder for descriptors.md and descriptors.json (default: none)")
+    add_json_flag(d)
+    d.set_defaults(func=cmd_descriptors)
 
 
 def cmd_representativeness(args: argparse.Namespace) -> dict:
@@ -44,6 +57,28 @@ def cmd_representativeness(args: argparse.Namespace) -> dict:
     make_spec(particles=min(args.particles), porosity=args.porosity)  # names a bad field
     return representativeness(args.particles, args.seeds, args.porosity, args.out,
                               workers=args.workers, settings=ProtocolSettings())
+
+
+def cmd_descriptors(args: argparse.Namespace) -> dict:
+    import sys
+
+    from grainheat.db.store import default_db_path, default_packing_path
+    from grainheat.services.rve.packing import command_line
+
+    from .descriptors import run_descriptor_study, write
+
+    if args.epochs < 1:
+        raise ValueError(f"--epochs: need >= 1, got {args.epochs}")
+    packings = args.packing or [default_packing_path()]
+    for path in packings:
+        if not Path(path).is_file():
+            raise ValueError(f"--packing: no file at {path}")
+    result = run_descriptor_study(args.db or default_db_path(), packings, seed=args.seed,
+                                  epochs=args.epochs,
+                                  progress=lambda m: print(m, file=sys.stderr, flush=True))
+    if args.out is not None:
+        result["files"] = write(result, args.out, command_line())
+    return result
 
 
 def register_bench(bench: argparse._SubParsersAction) -> None:

@@ -83,7 +83,8 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
         without = compare(packing, reference,
                           run_fvm(packing, reference, direct_conductivity(packing,
                                                                           reference.maps)))
-        scenes.append((path, packing, reference, subregion_inputs(packing), without))
+        direct = reference.maps.conductivity.reshape(-1, 3)[:, :2]
+        scenes.append((path, packing, reference, subregion_inputs(packing), without, direct))
     rows = []
     for name, inputs in CANDIDATES.items():
         say(f"training on ({name})")
@@ -95,9 +96,11 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
             "r2_test_kyy": float(r2[1]),
             "r2_validation_kxx": fitted.metrics["validation"]["r2_kxx"],
             "r2_validation_kyy": fitted.metrics["validation"]["r2_kyy"], "packings": []}
-        for path, packing, reference, sub, without in scenes:
+        for path, packing, reference, sub, without, direct in scenes:
             x = np.column_stack([sub[c] for c in inputs])
-            k = packing.spec.material.conductivity * predict(fitted.model, x)
+            k_tilde = predict(fitted.model, x)
+            k = packing.spec.material.conductivity * k_tilde
+            deviation = 100.0 * (k_tilde / direct - 1.0)  # against the squares' own Eq. 17
             field = ConductivitySpec(provider="field",
                                      kxx=k[:, 0].reshape(ROWS, COLUMNS).tolist(),
                                      kyy=k[:, 1].reshape(ROWS, COLUMNS).tolist(), kxy=0.0)
@@ -106,6 +109,10 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
                 "packing": str(path), "errors_percent": c["errors"],
                 "errors_percent_resolved": c["errors_resolved"],
                 "without_ml_percent": without["errors"],
+                "k_minus_direct_percent": {
+                    axis: {"mean": float(deviation[:, c].mean()),
+                           "sd": float(deviation[:, c].std())}
+                    for c, axis in enumerate(("kxx", "kyy"))},
                 "inputs_outside_data": _outside(data, inputs, x)})
         rows.append(row)
     return {"candidates": rows, "seed": seed, "epochs": epochs,
@@ -122,10 +129,12 @@ def _outside(data: dict, inputs: tuple, x: np.ndarray) -> int:
 
 
 def markdown(result: dict) -> str:
-    """The input-selection table."""
-    names = [Path(p["packing"]).name for p in result["candidates"][0]["packings"]]
+    """The input-selection table: per candidate the test R², and per packing the scene's
+    errors (max over time, % of 100 K) and K̃ against the squares' own Eq. 17 (mean ± sd
+    over the 20 squares, %)."""
+    names = [Path(p["packing"]).stem for p in result["candidates"][0]["packings"]]
     head = ["inputs", "R² test K̃xx", "R² test K̃yy"] + [
-        f"{n}: A / B / mean %" for n in names]
+        f"{n}: A / B / mean %; K̃xx, K̃yy − Eq. 17 %" for n in names]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     first = result["candidates"][0]["packings"]
     lines.append("| without ML (Eq. 17 directly) | | | " + " | ".join(
@@ -134,7 +143,30 @@ def markdown(result: dict) -> str:
     for row in result["candidates"]:
         cells = [row["inputs"], f"{row['r2_test_kxx']:.4f}", f"{row['r2_test_kyy']:.4f}"]
         cells += ["{A:.2f} / {B:.2f} / {mean:.2f}".format(**p["errors_percent"])
-                  + (f" ({p['inputs_outside_data']} outside)" if p["inputs_outside_data"]
-                     else "") for p in row["packings"]]
+                  + "; {:+.1f} ± {:.1f}, {:+.1f} ± {:.1f}".format(
+                      p["k_minus_direct_percent"]["kxx"]["mean"],
+                      p["k_minus_direct_percent"]["kxx"]["sd"],
+                      p["k_minus_direct_percent"]["kyy"]["mean"],
+                      p["k_minus_direct_percent"]["kyy"]["sd"])
+                  + (f" ({p['inputs_outside_data']} squares outside the data)"
+                     if p["inputs_outside_data"] else "") for p in row["packings"]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def write(result: dict, out: Path, command: str) -> dict:
+    """``out/descriptors.md`` (the table, the command that made it) and ``descriptors.json``."""
+    import json  # noqa: PLC0415 (only when writing)
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "descriptors.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "descriptors.md").write_text(
+        f"# Which inputs the surrogate needs\n\nMade by `{command}` in "
+        f"{result['wall_time_s']:.0f} s: {result['rves']} RVEs (with their 90° twins), split "
+        f"by RVE {1 - result['split']['test'] - result['split']['validation']:.0%} train / "
+        f"{result['split']['validation']:.0%} validation (early stopping) / "
+        f"{result['split']['test']:.0%} test (never seen by the fit), seed "
+        f"{result['seed']}. s = (σxx − σyy)/(σxx + σyy) and ln p (p the mean stress, Pa) of "
+        "the contacts' elastic normal forces.\n\n" + markdown(result) + "\n")
+    return {"table": str(out / "descriptors.md"), "json": str(out / "descriptors.json")}

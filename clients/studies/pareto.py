@@ -56,7 +56,7 @@ from grainheat.services.executor import make_executor
 from grainheat.services.inference.launch import start_service, stop_service
 from grainheat.services.inference.registry import choose_model
 from grainheat.services.rve.heating import (
-    DEFAULT_STEPS,
+    STAGED_STEPS,
     _averages,
     explicit_series,
     heated_graph,
@@ -326,26 +326,30 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
                 break
         return tuple(out)
 
-    staged = clip(DEFAULT_STEPS)
-    # label -> (scheme, stages) or a tolerance (K) of the error-controlled steps
+    staged = clip(STAGED_STEPS)
+    # label -> (scheme, stages), a tolerance (K) of the extrapolated Euler or ("bdf", order,
+    # tolerance) of the error-controlled BDF
     candidates: dict[str, tuple | float] = {
-        "BDF2 staged (default)": ("bdf2", staged),
+        "BDF4 error-controlled, 3e-4 K (default)": ("bdf", 4, 3e-4),
+        "BDF2 staged (the former default)": ("bdf2", staged),
         "BDF2 uniform 2 s": ("bdf2", ((horizon, 2.0),)),
         "BDF2 uniform 5 s": ("bdf2", ((horizon, 5.0),)),
         "Euler staged": ("euler", staged),
         **({} if quick else {"BDF2 uniform 1 s": ("bdf2", ((horizon, 1.0),)),
-                             "BDF2 staged, 2 s after 400 s (the former default)":
-                                 ("bdf2", DEFAULT_STEPS[:-1] + ((5000.0, 2.0),))}),
+                             "BDF2 staged, 2 s after 400 s":
+                                 ("bdf2", STAGED_STEPS[:-1] + ((5000.0, 2.0),))}),
         **{f"adaptive {tol:g} K": tol for tol in ((1e-2,) if quick else (1e-2, 3e-3, 1e-3))}}
     rows = []
     snaps = (horizon,)
     for label, how in candidates.items():
         if isinstance(how, float):
             heat = solve_heat_adaptive(graph, area, cell_of_disk, windows, how, horizon, snaps)
+        elif how[0] == "bdf":
+            heat = solve_heat(graph, area, cell_of_disk, windows, None, snapshot_times=snaps,
+                              t_end=horizon, order=how[1], tolerance=how[2])
         else:
             heat = solve_heat(graph, area, cell_of_disk, windows, how[1], how[0], snaps)
-        own = np.column_stack([heat.mean, heat.cells])
-        interp = np.column_stack([np.interp(times, heat.times, own[:, c]) for c in range(3)])
+        interp = heat.series_at(times)  # the cubic between its steps, as the scene reads it
         err = 100.0 * np.abs(interp - truth).max(axis=0) / TEMPERATURE_SCALE  # %
         rows.append({"setting": label, "error_mean": float(err[0]), "error_a": float(err[1]),
                      "error_b": float(err[2]), "error_max": float(err.max()),
