@@ -11,7 +11,7 @@ for top in TOP_LEVEL:
 # shipped data: the database and its HDF5 arrays (a folder below data/), the model and its
 # card, the validation packing; the scene files (tests/test_wheel.py checks the wheel has all)
 DATA = {"grainheat.db": ["data/*.sqlite", "data/*.onnx", "data/*.json", "data/*.h5",
-                         "data/grainheat.arrays/*.h5"],
+                         "data/grainheat.arrays/*.h5", "data/packings/*.h5"],
         "grainheat.clients": ["scenes/*.toml"]}
 
 setup(packages=sorted(package_dir), package_dir=package_dir, package_data=DATA,
