@@ -148,7 +148,7 @@ def markdown(result: dict) -> str:
                       p["k_minus_direct_percent"]["kxx"]["sd"],
                       p["k_minus_direct_percent"]["kyy"]["mean"],
                       p["k_minus_direct_percent"]["kyy"]["sd"])
-                  + (f" ({p['inputs_outside_data']} squares outside the data)"
+                  + (f" ({p['inputs_outside_data']} outside the data)"
                      if p["inputs_outside_data"] else "") for p in row["packings"]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

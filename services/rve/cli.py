@@ -4,9 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grainheat.services.contracts.limits import MAX_PARTICLES
+from grainheat.services.contracts.limits import MAX_PARTICLES, MAX_RVE_STEPS
 
-from .runner import MAX_RVE_STEPS, run_with_bar, write_files
+from .runner import run_with_bar, write_files
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -29,7 +29,7 @@ force — is below ``unbalanced_ratio``, at ``relax_check_steps`` intervals, for
 ``max_relax_steps`` steps. Whether it converged is recorded with the result.
 
 Step budget. An RVE runs at most ``max_steps`` DEM steps in all (approach, compression and
-relaxation; :data:`.runner.MAX_RVE_STEPS` by default, ``--max-steps`` of the commands). Before
+relaxation; :data:`grainheat.services.contracts.limits.MAX_RVE_STEPS` by default, ``--max-steps`` of the commands). Before
 any work, :func:`estimated_steps` predicts them from the geometry (the walls' travel to the
 target box porosity at their speeds, over the time step of the material) and
 :func:`check_step_budget` refuses a spec above the budget (a wall speed of 10⁻¹² m/s or a
@@ -49,6 +49,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..contracts.errors import ParameterError
+from ..contracts.limits import MAX_RVE_STEPS
 from ..dem.contact_laws import pair_stiffness
 from ..dem.driver import DemSimulation
 from ..dem.integrate import critical_time_step
@@ -58,7 +59,6 @@ from .classify import considered, touches_wall
 from .compression import compression_scene, steps_to_box_porosity, wall_velocities
 from .homogenize import Homogenized, homogenize
 from .hull import HullError
-from .runner import MAX_RVE_STEPS
 
 CODE_VERSION = "rve-1"
 APPROACH_MARGIN = 0.1  # the fast approach ends at least this far above the target porosity

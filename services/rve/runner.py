@@ -7,14 +7,11 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from ..contracts.errors import ParameterError, describe_validation_error
+from ..contracts.limits import MAX_RVE_STEPS
 
 # rve/cli.py imports this module at `grainheat --help`: the RVE protocol (numba, scipy), tqdm,
 # numpy and h5py are imported in the functions that use them
 
-MAX_RVE_STEPS = 20_000_000  # default step budget of one RVE (--max-steps), DEM steps in all;
-                            # the estimates (relaxation cap included): a default 500-disk RVE
-                            # 0.4 M, one of MAX_PARTICLES disks at the method's wall speed all
-                            # the way 3.2 M
 FLAGS = {"particles": "--particles", "porosity": "--porosity", "ratio": "--ratio",
          "seed": "--seed"}
 

@@ -23,10 +23,9 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from ..contracts.limits import MAX_PARTICLES, MAX_SPECS
+from ..contracts.limits import MAX_PARTICLES, MAX_RVE_STEPS, MAX_SPECS
 from ..dem.params import Material, SizeDistribution
 from ..rve.protocol import ProtocolSettings, RveSpec, check_step_budget
-from ..rve.runner import MAX_RVE_STEPS
 from ..toml_config import load_toml_model, validation_lines
 
 

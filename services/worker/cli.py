@@ -11,8 +11,7 @@ from pathlib import Path
 
 def register(sub: argparse._SubParsersAction) -> None:
     from grainheat.services.cli_common import add_json_flag
-    from grainheat.services.contracts.limits import LEASE_S, MAX_PARTICLES, MAX_SPECS
-    from grainheat.services.rve.runner import MAX_RVE_STEPS
+    from grainheat.services.contracts.limits import LEASE_S, MAX_PARTICLES, MAX_RVE_STEPS, MAX_SPECS
 
     campaign = sub.add_parser("campaign", help="RVE campaigns into the database").add_subparsers(
         dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")

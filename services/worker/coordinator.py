@@ -25,7 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from grainheat.db.store import LEASE_S, Store
-from grainheat.services.rve.runner import MAX_RVE_STEPS
+from grainheat.services.contracts.limits import MAX_RVE_STEPS
 
 from .run import execute
 

@@ -7,8 +7,8 @@ import os
 import signal
 import sys
 
+from ..contracts.limits import MAX_RVE_STEPS
 from ..rve.protocol import RveResult, RveSpec, run_rve
-from ..rve.runner import MAX_RVE_STEPS
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 _watching = False

@@ -55,8 +55,8 @@ def test_the_trigger_stays_a_margin_above_the_target(monkeypatch):
 
     ended = []
 
-    def recorded(sim, speed, box_porosity, progress=None):
-        steps = approach(sim, speed, box_porosity, progress)
+    def recorded(sim, speed, box_porosity, *rest):
+        steps = approach(sim, speed, box_porosity, *rest)
         ended.append(sim.box_porosity())
         return steps
 
