@@ -131,16 +131,16 @@ def _defaults(result: dict) -> list[str]:
                 f"{m['steps']} steps and {m['online_s']:.3f} s at the method's dt = 1 s.")
             gaps += [abs(a[k] - m[k]) for k in ("error_a", "error_b", "error_mean")]
     dem = {p["setting"]: p for p in result["stages"]["dem"]["points"]}
-    new, old = dem.get("BDF2 staged (default)"), dem.get(
-        "BDF2 staged, 2 s after 400 s (the former default)")
+    new, old = dem.get("BDF4 error-controlled, 3e-4 K (default)"), dem.get(
+        "BDF2 staged (the former default)")
     if new and old:
-        lines.append(f"  - The DEM reference's stages (5 s after 400 s): "
+        lines.append(f"  - The DEM reference (error-controlled BDF4, {new['steps']} steps): "
                      f"{new['error_max']:.4f} % of 100 K from the explicit pipe model in "
                      f"{new['online_s']:.2f} s, against {old['error_max']:.4f} % in "
-                     f"{old['online_s']:.2f} s with the former 2 s.")
+                     f"{old['online_s']:.2f} s with the former staged BDF2.")
     return [f"The defaults that follow: `grainheat validate` keeps the method's grid (80 × 16), "
-            f"runs its DEM reference with staged BDF2 at 5 s after 400 s (on the DEM front "
-            f"below, where 2 s was not), and steps the FVM "
+            f"runs its DEM reference with error-controlled BDF4 (3e-4 K per step; on the "
+            f"DEM front below), and steps the FVM "
             f"with the controller at {tol:g} K instead of 5000 fixed steps (`--dt 1` gives "
             "the method's). At that tolerance the time step's error is below the model's: the "
             f"errors differ from those at dt = 1 s by at most {max(gaps, default=0):.2f} "

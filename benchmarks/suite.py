@@ -133,6 +133,9 @@ ENTRIES: tuple[Entry, ...] = (
           {"cases": (((20, 4), 30.0),)}),
     Entry("startup", "startup", BENCHMARKS_MD, "~15 s (4 runs of each command)",
           {"runs": 1, "end": 100.0}),
+    Entry("busy", "busy", BENCHMARKS_MD, "~2 min (validate and 8 test files, 3 runs each "
+          "quiet and beside a busy core)",
+          {"runs": 1, "validate": False, "tests": ("tests/test_stepping.py",)}),
     # ---- docs/benchmarks.md
     Entry("pareto", "pareto", DOCS_MD, "~15 min (six RVE campaigns of 20)", {"smoke": True},
           figures=("pareto_stages.png", "pareto_pipeline.png")),

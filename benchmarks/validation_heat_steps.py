@@ -1,12 +1,16 @@
 """Validation scene, DEM heat on the frozen network: run time against error for the steps.
 
-The shipped 13 500-disk packing, bottom wall 100 K, 5000 s: fixed BDF2 steps and the
-error-controlled extrapolated Euler (``solve_heat_adaptive``) at three tolerances. The
-reference: the stages 1/128 s to 4 s, 1/16 s to 40 s, 0.25 s to 400 s and 0.5 s after (the
-former default, ``heat.DEFAULT_STEPS`` with 2 s after 400 s, ``refine`` = 4 × finer). Errors: the
-largest |T − T_ref| over all disks at 500, 1000, 2000 and 5000 s, and over time for the mean
-and the probe cells A and B (the reference interpolated linearly to each run's step times),
-in K.
+The shipped 13 500-disk packing, bottom wall 100 K, 5000 s: the default error-controlled BDF4
+(``solve_heat`` without stages: one solve per step, local error ≤ the tolerance per step) at
+three tolerances, BDF3, the former staged BDF2 (``heating.STAGED_STEPS``), uniform BDF2 steps
+and the extrapolated Euler controller (``solve_heat_adaptive``, three solves per step). The
+reference: the staged BDF2 of 2 s after 400 s (1/32 s to 4 s, 0.25 s to 40 s, 1 s to 400 s)
+with every step ``refine`` × finer (16: 1/512 s at the start, 47 000 steps; 8 × finer differs
+from it by 2e-4 K at most, so its own error is ~5e-5 K). Errors: the largest |T − T_ref| over
+all disks at 100, 500, 1000, 2000 and 5000 s; and over time for the mean and the probe
+windows A and B (3 × 3 cells of the 80 × 16 grid, as the scene reads them), each run's series
+read at every step of the reference (the cubic through its four nearest steps, as the
+scene's comparison reads it), in K.
 
     python benchmarks/suite.py validation-heat-steps --write
 """
@@ -17,28 +21,23 @@ import time
 
 import numpy as np
 
-from grainheat.clients.fvm.grid import Grid
-from grainheat.clients.scenes.validation.sampling import CellSampler
-from grainheat.clients.scenes.validation.scene import OUTPUT_TIMES, ValidationSettings, probe_points
+from grainheat.clients.scenes.validation.scene import (
+    OUTPUT_TIMES,
+    ValidationSettings,
+    probe_layout,
+)
 from grainheat.db.store import default_packing_path
 from grainheat.services.rve.heating import (
-    DEFAULT_STEPS,
+    HEAT_TOLERANCE,
+    STAGED_STEPS,
     heated_graph,
     solve_heat,
     solve_heat_adaptive,
 )
 from grainheat.services.rve.packing import load_packing
 
-CANDIDATES = {
-    "staged (default, 5 s after 400 s)": DEFAULT_STEPS,
-    "uniform 1 s": ((5000.0, 1.0),),
-    "uniform 2 s": ((5000.0, 2.0),),
-    "uniform 5 s": ((5000.0, 5.0),),
-    "staged, 2 s after 400 s (the former default)": DEFAULT_STEPS[:-1] + ((5000.0, 2.0),),
-}
-# the reference: the former default stages, every step ``refine`` × finer
-FORMER = ((4.0, 1.0 / 32.0), (40.0, 0.25), (400.0, 1.0), (5000.0, 2.0))
-TOLERANCES = (1e-2, 3e-3, 1e-3)  # K, local error per step of the adaptive runs
+FORMER = STAGED_STEPS[:-1] + ((5000.0, 2.0),)  # the reference's stages, ``refine`` × finer
+TOLERANCES = (1e-3, HEAT_TOLERANCE, 1e-4)  # K, local error per step of the BDF4 controller
 
 
 def clip(steps: tuple[tuple[float, float], ...], end: float) -> tuple[tuple[float, float], ...]:
@@ -62,50 +61,57 @@ def small_packing(particles: int):
 
 
 def measure(end: float = 5000.0, tolerances: tuple[float, ...] = TOLERANCES,
-            refine: int = 4, particles: int | None = None) -> str:
+            refine: int = 16, particles: int | None = None) -> str:
     """``particles``: a fresh packing of that many disks instead of the shipped one (its grid
     shrunk alike)."""
     packing = load_packing(default_packing_path()) if particles is None else \
         small_packing(particles)
-    w, h = packing.spec.width, packing.spec.height
+    w = packing.spec.width
     scale = w / 2.5384
-    grid = Grid.uniform(w, h, max(10, round(80 * scale)), max(2, round(16 * scale)))
-    cells = np.array([grid.nearest_cell(*p) for p in
-                      probe_points(w, h, ValidationSettings()).values()])
+    settings = ValidationSettings(nx=max(10, round(80 * scale)), ny=max(2, round(16 * scale)))
+    _, _, windows, cell_of_disk = probe_layout(packing, settings)
     area = np.pi * packing.radius**2
-    sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
     graph = heated_graph(packing, packing.spec.material, 100.0)
-    outputs = tuple(t for t in OUTPUT_TIMES if t < end) + (end,)
+    outputs = tuple(t for t in (settings.explicit_window, *OUTPUT_TIMES) if t < end) + (end,)
 
-    def run(steps):
+    def run(how):
         t0 = time.perf_counter()
-        if isinstance(steps, float):
-            heat = solve_heat_adaptive(graph, area, sampler.cell, cells, steps, end,
+        if isinstance(how, float):  # the extrapolated Euler controller
+            heat = solve_heat_adaptive(graph, area, cell_of_disk, windows, how, end,
                                        snapshot_times=outputs)
+        elif how[0] == "bdf":
+            heat = solve_heat(graph, area, cell_of_disk, windows, None, snapshot_times=outputs,
+                              t_end=end, order=how[1], tolerance=how[2])
         else:
-            heat = solve_heat(graph, area, sampler.cell, cells, clip(steps, end), "bdf2",
+            heat = solve_heat(graph, area, cell_of_disk, windows, clip(how[1], end), "bdf2",
                               outputs)
         return heat, time.perf_counter() - t0
 
-    reference, _ = run(tuple((until, dt / refine) for until, dt in FORMER))
-    lines = [f"{packing.n} disks, {len(graph.pairs)} contacts, {end:g} s; reference: the "
-             f"former staged BDF2 steps (2 s after 400 s) {refine} × finer.", "",
-             "| steps | steps taken | factorizations | wall time (s) | max over disks (K) | "
-             "mean over time (K) | A over time (K) | B over time (K) |",
-             "|---|---|---|---|---|---|---|---|"]
-    candidates = {**{f"BDF2 {name}": steps for name, steps in CANDIDATES.items()},
-                  **{f"adaptive, tolerance {tol:g} K": tol for tol in tolerances}}
-    for name, steps in candidates.items():
-        heat, seconds = run(steps)
+    reference, _ = run(("bdf2", tuple((until, dt / refine) for until, dt in FORMER)))
+    truth = np.column_stack([reference.mean, reference.cells])
+    lines = [f"{packing.n} disks, {len(graph.pairs)} contacts, {end:g} s; reference: staged "
+             f"BDF2 (2 s after 400 s) {refine} × finer, {len(reference.times) - 1} steps.", "",
+             "| steps | steps taken | solves | factorizations | wall time (s) | "
+             "max over disks (K) | mean over time (K) | A over time (K) | B over time (K) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    candidates = {
+        **{f"BDF4 error-controlled, {tol:g} K" + (" (default)" if tol == HEAT_TOLERANCE
+                                                  else ""): ("bdf", 4, tol)
+           for tol in tolerances},
+        "BDF3 error-controlled, 1e-4 K": ("bdf", 3, 1e-4),
+        "BDF2 staged (the former default, 5 s after 400 s)": ("bdf2", STAGED_STEPS),
+        "BDF2 uniform 2 s": ("bdf2", ((5000.0, 2.0),)),
+        "BDF2 uniform 5 s": ("bdf2", ((5000.0, 5.0),)),
+        "extrapolated Euler, tolerance 0.003 K": 3e-3}
+    for name, how in candidates.items():
+        heat, seconds = run(how)
         disks = max(np.abs(heat.snapshots[t] - reference.snapshots[t]).max() for t in outputs)
-        errs = [np.abs(own - np.interp(heat.times, reference.times, ref)).max()
-                for own, ref in ((heat.mean, reference.mean),
-                                 (heat.cells[:, 0], reference.cells[:, 0]),
-                                 (heat.cells[:, 1], reference.cells[:, 1]))]
-        factorizations = heat.counts["factorizations"] if heat.counts else \
-            2 * len(heat.steps)
-        lines.append(f"| {name} | {len(heat.times) - 1} | {factorizations} | {seconds:.2f} | "
-                     f"{disks:.1e} | " + " | ".join(f"{e:.1e}" for e in errs) + " |")
+        errs = np.abs(heat.series_at(reference.times) - truth).max(axis=0)
+        counts = heat.counts or {"solves": len(heat.times) - 1,
+                                 "factorizations": 2 * len(heat.steps)}
+        lines.append(f"| {name} | {len(heat.times) - 1} | {counts['solves']} | "
+                     f"{counts['factorizations']} | {seconds:.2f} | {disks:.1e} | "
+                     + " | ".join(f"{e:.1e}" for e in errs) + " |")
     return "\n".join(lines)
 
 

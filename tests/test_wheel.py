@@ -75,7 +75,8 @@ def test_core_dependencies_and_extras(wheel):
         return re.match(r"[A-Za-z0-9_.\-]+", requirement).group(0)
 
     core = {name(r) for r in requires if "extra ==" not in r}
-    assert core == {"numpy", "scipy", "numba", "pydantic", "tqdm", "h5py", "pyamg"}
+    assert core == {"numpy", "scipy", "numba", "pydantic", "tqdm", "h5py", "pyamg",
+                    "threadpoolctl", "qdldl"}
     extra_of = {}
     for r in requires:
         if "extra ==" in r:

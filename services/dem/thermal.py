@@ -16,9 +16,11 @@ Two integrators:
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import qdldl
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit
@@ -190,12 +192,14 @@ class FrozenNetwork:
         adjacency = sp.coo_matrix((np.concatenate([g, g]), (np.concatenate([i, j]),
                                                              np.concatenate([j, i]))),
                                   shape=(n, n)).tocsr()
-        wall_diag = np.bincount(graph.wall_links[:, 0], graph.wall_conductance, n)
+        # (float even without wall links: bincount of no weights gives integers)
+        wall_diag = np.bincount(graph.wall_links[:, 0], graph.wall_conductance, n).astype(float)
         # the weighted graph Laplacian of the pairs, plus the walls on the diagonal
         self.laplacian = (csgraph.laplacian(adjacency) + sp.diags(wall_diag)).tocsc()
         self.source = np.bincount(
             graph.wall_links[:, 0],
-            graph.wall_conductance * graph.wall_temperature[graph.wall_links[:, 1]], n)
+            graph.wall_conductance * graph.wall_temperature[graph.wall_links[:, 1]],
+            n).astype(float)
         self.capacity = graph.heat_capacity
         self.graph = graph
         self.factorizations = 0
@@ -206,6 +210,32 @@ class FrozenNetwork:
         # the matrix is symmetric: a symmetric ordering keeps the factors sparsest
         return spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A",
                          options={"SymmetricMode": True})
+
+    def ldl_factor(self) -> Callable[[float], Callable[[np.ndarray], np.ndarray]]:
+        """``factor(a)`` → a solver of ``(C + a L) x = rhs``, for :mod:`.stepping`: an LDLᵀ
+        factorization (QDLDL, AMD ordering) whose ordering and symbolic analysis are done
+        once, each new ``a`` only refactorizing the numbers in place (~6 ms against SuperLU's
+        ~34 ms on the 13 500-disk packing: the matrix is SPD, so no pivoting is needed). The
+        solver returned last is the only valid one."""
+        upper = sp.triu(self.laplacian + sp.eye(self.graph.n), format="csc")
+        upper.sort_indices()
+        rows = upper.indices
+        cols = np.repeat(np.arange(self.graph.n), np.diff(upper.indptr))
+        conductance = np.asarray(self.laplacian[rows, cols]).ravel()
+        capacity = np.where(rows == cols, self.capacity[cols], 0.0)
+        holder: list = []
+
+        def factor(a: float) -> Callable[[np.ndarray], np.ndarray]:
+            matrix = sp.csc_matrix((capacity + a * conductance, upper.indices, upper.indptr),
+                                   shape=upper.shape)
+            if holder:
+                holder[0].update(matrix)
+            else:
+                holder.append(qdldl.Solver(matrix))
+            self.factorizations += 1
+            return holder[0].solve
+
+        return factor
 
     def wall_heat_flow(self, temperature: np.ndarray) -> float:
         """Total heat flowing in from the fixed-temperature walls, W."""
@@ -285,4 +315,61 @@ def integrate_explicit_heat(n_steps, dt, x, radius, mass, heat_capacity, start, 
         accumulate_heat_flows(x, radius, start, nbr, temperature, conductivity, wall_pos,
                               wall_temp, wall_fixed, heat_flow)
         for i in range(x.shape[0]):
+            temperature[i] += dt * heat_flow[i] / (mass[i] * heat_capacity)
+
+
+@njit(cache=True)
+def frozen_pipe_conductances(x, radius, start, nbr, conductivity, wall_pos, wall_fixed,
+                             pair_g, wall_g):
+    """The conductances :func:`accumulate_heat_flows` evaluates at every call, once: ``pair_g``
+    [len(nbr)] (W/K) for each pair of the half list (0 where the disks do not overlap) and
+    ``wall_g`` [n, 4] for each disk and wall held at a fixed temperature (0 elsewhere), with
+    the same scalar laws on the same numbers, so the same bits."""
+    n = x.shape[0]
+    for i in range(n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        ri = radius[i]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[j, 0] - xi
+            dy = x[j, 1] - yi
+            reach = ri + radius[j]
+            d2 = dx * dx + dy * dy
+            pair_g[k] = 0.0
+            if d2 < reach * reach:
+                d = np.sqrt(d2)
+                pair_g[k] = pipe_conductance(conductivity, overlap_chord(ri, radius[j], d), d)
+        for w in range(4):
+            wall_g[i, w] = 0.0
+            if wall_fixed[w] != 0:
+                h = centre_to_wall(w, xi, yi, wall_pos)
+                if h < ri:
+                    wall_g[i, w] = pipe_conductance(conductivity, wall_chord(ri, h), h)
+
+
+@njit(cache=True)
+def integrate_explicit_heat_frozen(n_steps, dt, mass, heat_capacity, start, nbr, pair_g,
+                                   wall_g, temperature, wall_temp, heat_flow):
+    """:func:`integrate_explicit_heat` on conductances computed once
+    (:func:`frozen_pipe_conductances`): the packing does not move, so each step's flows are
+    the same sums in the same order, the same bits, without the geometry (5 × faster)."""
+    n = temperature.shape[0]
+    for _ in range(n_steps):
+        for i in range(n):
+            heat_flow[i] = 0.0
+        for i in range(n):
+            ti = temperature[i]
+            for k in range(start[i], start[i + 1]):
+                g = pair_g[k]
+                if g == 0.0:
+                    continue
+                j = nbr[k]
+                q = g * (temperature[j] - ti)
+                heat_flow[i] += q
+                heat_flow[j] -= q
+            for w in range(4):
+                if wall_g[i, w] != 0.0:
+                    heat_flow[i] += wall_g[i, w] * (wall_temp[w] - ti)
+        for i in range(n):
             temperature[i] += dt * heat_flow[i] / (mass[i] * heat_capacity)

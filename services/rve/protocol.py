@@ -29,9 +29,10 @@ force — is below ``unbalanced_ratio``, at ``relax_check_steps`` intervals, for
 ``max_relax_steps`` steps. Whether it converged is recorded with the result.
 
 Step budget. An RVE runs at most ``max_steps`` DEM steps in all (approach, compression and
-relaxation; :data:`grainheat.services.contracts.limits.MAX_RVE_STEPS` by default, ``--max-steps`` of the commands). Before
-any work, :func:`estimated_steps` predicts them from the geometry (the walls' travel to the
-target box porosity at their speeds, over the time step of the material) and
+relaxation; ``contracts.limits.MAX_RVE_STEPS`` by default, ``--max-steps`` of the
+commands). Before any work, :func:`estimated_steps` predicts them from the geometry (the
+walls' travel to the target box porosity at their speeds, over the time step of the
+material) and
 :func:`check_step_budget` refuses a spec above the budget (a wall speed of 10⁻¹² m/s or a
 Young's modulus of 10³⁰⁰ Pa would run for ever), naming the fields; a run that still goes
 past it stops with :class:`StepBudgetError`.

@@ -12,7 +12,9 @@ from grainheat.services.dem.thermal import (
     FrozenNetwork,
     conductance_sums,
     explicit_stable_step,
+    frozen_pipe_conductances,
     integrate_explicit_heat,
+    integrate_explicit_heat_frozen,
 )
 
 from .helpers import random_dense_packing, simulation
@@ -122,6 +124,28 @@ def _explicit(sim, t_end, fraction):
                             sim.lists.nbr, temperature, K, w.position, w.temperature, fixed,
                             np.zeros(q.n))
     return temperature
+
+
+def test_the_explicit_kernel_on_frozen_conductances_gives_the_same_bits(rng):
+    """integrate_explicit_heat_frozen (the conductances evaluated once, the packing does not
+    move) against the kernel the DEM step calls (every step from the geometry): the same
+    temperatures to the bit, over the Verlet list (candidates that do not touch included)."""
+    sim, _ = _random_heated_packing(rng)
+    q, w = sim.particles, sim.walls
+    fixed = w.fixed_temperature.astype(np.int64)
+    start, nbr = sim.lists.start, sim.lists.nbr
+    steps, dt = 300, 0.002
+    direct = rng.uniform(0, 50, q.n)
+    frozen = direct.copy()
+    integrate_explicit_heat(steps, dt, q.position, q.radius, q.mass, CP, start, nbr, direct, K,
+                            w.position, w.temperature, fixed, np.zeros(q.n))
+    pair_g, wall_g = np.zeros(nbr.size), np.zeros((q.n, 4))
+    frozen_pipe_conductances(q.position, q.radius, start, nbr, K, w.position, fixed, pair_g,
+                             wall_g)
+    assert np.count_nonzero(pair_g) < nbr.size and np.count_nonzero(wall_g) > 0
+    integrate_explicit_heat_frozen(steps, dt, q.mass, CP, start, nbr, pair_g, wall_g, frozen,
+                                   w.temperature, np.zeros(q.n))
+    assert np.array_equal(direct, frozen)
 
 
 def test_frozen_network_matches_explicit_on_random_packing(rng):

@@ -1,5 +1,5 @@
 """The DEM heat solution of the validation scene (frozen network: energy balance, agreement
-with the explicit pipe model, staged steps)."""
+with the explicit pipe model, staged steps, the error-controlled BDF4 default)."""
 import numpy as np
 import pytest
 
@@ -7,10 +7,13 @@ from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.scenes.validation.sampling import CellSampler
 from grainheat.clients.scenes.validation.scene import ValidationSettings
 from grainheat.services.rve.heating import (
+    HEAT_TOLERANCE,
     active_disks,
+    cubic_at,
     explicit_check,
     explicit_series,
     heated_graph,
+    record_matrix,
     solve_heat,
 )
 from grainheat.services.rve.packing import make_packing
@@ -28,11 +31,24 @@ def graph(packing):
     return heated_graph(packing, packing.spec.material, 100.0)
 
 
-def _solve(packing, graph, steps, scheme="bdf2", snapshots=(20.0, 40.0)):
+def _solve(packing, graph, steps, scheme="bdf2", snapshots=(20.0, 40.0), **controller):
     grid = Grid.uniform(packing.spec.width, packing.spec.height, 8, 4)
     area = np.pi * packing.radius**2
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces)
-    return solve_heat(graph, area, sampler.cell, np.array([5, 30]), steps, scheme, snapshots)
+    return solve_heat(graph, area, sampler.cell, np.array([5, 30]), steps, scheme, snapshots,
+                      **controller)
+
+
+@pytest.fixture(scope="module")
+def fine(packing, graph):
+    """BDF2 at a uniform 1/512 s: after its first 0.5 s (the singular start) within 2e-4 K of
+    steps half as long (below), a fifth of the bound it judges."""
+    return _solve(packing, graph, ((40.0, 1 / 512),))
+
+
+def _after(heat, start=0.5):
+    keep = heat.times >= start
+    return heat.times[keep], np.column_stack([heat.mean, heat.cells])[keep]
 
 
 @pytest.mark.parametrize("scheme", ["euler", "bdf2"])
@@ -116,4 +132,87 @@ def test_disks_without_contact_are_left_out(graph):
 def test_validation_settings_refuse_heat_stages_that_miss_the_end(packing, graph):
     with pytest.raises(ValueError, match="whole steps"):
         _solve(packing, graph, ((1.0, 0.3), (40.0, 2.0)))
-    assert ValidationSettings().heat_steps[-1][0] == ValidationSettings().t_end
+    assert ValidationSettings().heat_steps is None  # the controller, by default
+    with pytest.raises(ValueError, match="heat stages end"):
+        ValidationSettings(heat_steps=((1.0, 0.5),))
+
+
+def test_the_controlled_bdf4_is_within_its_bound_of_fine_steps(packing, graph, fine):
+    """The default (error-controlled BDF4, local error ≤ 3e-4 K per step): every disk at 20
+    and 40 s, and the mean and the probe cells at every fine step after 0.5 s (through the
+    cubic between its own steps) within 1e-3 K of fine steps, the bound the scene is held
+    to; in far fewer steps; and hitting the snapshot times exactly. (One probe cell touches
+    the heated wall: the hardest case.)"""
+    heat = _solve(packing, graph, None)
+    assert heat.scheme.startswith("BDF4") and not heat.fixed_steps
+    for t in (20.0, 40.0):
+        assert np.abs(heat.snapshots[t] - fine.snapshots[t]).max() < 1e-3
+    times, series = _after(fine)
+    assert np.abs(heat.series_at(times) - series).max() < 1e-3
+    assert len(heat.times) - 1 < (len(fine.times) - 1) / 20
+    counts = heat.counts
+    assert counts["solves"] == counts["steps"] + counts["rejected_steps"]
+    assert counts["over_tolerance"] == 0
+    assert 20.0 in heat.times and heat.times[-1] == 40.0
+
+
+def test_the_fine_reference_is_converged(packing, graph, fine):
+    """Halving the fine steps moves the disks and the series after 0.5 s by < 2e-4 K."""
+    finer = _solve(packing, graph, ((40.0, 1 / 1024),))
+    assert np.abs(finer.snapshots[40.0] - fine.snapshots[40.0]).max() < 2e-4
+    times, series = _after(fine)
+    assert np.abs(finer.series_at(times) - series).max() < 2e-4
+
+
+def test_the_controller_error_falls_with_its_tolerance(packing, graph, fine):
+    """A tenth of the tolerance, a smaller error and more steps (BDF4: the steps grow
+    as tolerance^(-1/5), so about 1.6 ×, within the ladder's power-of-two rounding)."""
+    runs = [_solve(packing, graph, None, tolerance=tol) for tol in (3e-3, 3e-4)]
+    errors = [np.abs(h.snapshots[40.0] - fine.snapshots[40.0]).max() for h in runs]
+    assert errors[1] < errors[0]
+    steps = [len(h.times) - 1 for h in runs]
+    assert 1.1 < steps[1] / steps[0] < 3.0
+    assert HEAT_TOLERANCE == 3e-4
+
+
+@pytest.mark.parametrize("order", [2, 3, 4])
+def test_the_controlled_energy_balance_holds_to_round_off(packing, graph, order, tol):
+    """Each BDF-q step's own identity Σⱼ αⱼ Σ C T(t + h − jh) = h · (heat in at t + h) holds
+    to round-off; the heat let in (the trapezoidal rule over the steps) is the heat stored."""
+    heat = _solve(packing, graph, None, order=order)
+    assert heat.energy_residual < 1e3 * tol["roundoff"]
+    stored = graph.heat_capacity @ heat.snapshots[40.0]
+    assert heat.heat_in_j == pytest.approx(stored, rel=1e-3)
+
+
+def test_the_controlled_bdf_agrees_with_the_explicit_pipe_model(packing, graph):
+    """As the fine staged steps do above: within forward Euler's own 0.05 K at 20 s."""
+    heat = _solve(packing, graph, None, snapshots=(20.0,))
+    check = explicit_check(packing, packing.spec.material, graph, heat.snapshots[20.0], 20.0)
+    assert check["max_abs_difference_k"] < 0.05
+
+
+def test_the_record_matrix_gives_the_means_the_stored_heat_and_the_wall_flow(packing, graph,
+                                                                              rng):
+    """One sparse product gives what the per-cell loop and the dot products gave."""
+    from grainheat.services.dem.thermal import FrozenNetwork
+
+    area = np.pi * packing.radius**2
+    cell = rng.integers(0, 6, packing.n)
+    active, matrix, q0 = record_matrix(graph, area, cell, [np.array([1]), np.array([2, 3])])
+    t = rng.uniform(0, 100, packing.n)
+    row = matrix @ t
+    w = np.where(active, area, 0.0)
+    assert row[0] == pytest.approx(w @ t / w.sum(), rel=1e-12)
+    group = np.isin(cell, [2, 3]) & active
+    assert row[2] == pytest.approx(w[group] @ t[group] / w[group].sum(), rel=1e-12)
+    assert row[3] == pytest.approx(graph.heat_capacity @ t, rel=1e-12)
+    assert q0 + row[4] == pytest.approx(FrozenNetwork(graph).wall_heat_flow(t), rel=1e-9)
+
+
+def test_the_cubic_between_steps_is_exact_for_a_cubic():
+    times = np.array([0.0, 0.5, 1.5, 2.0, 4.0, 8.0])
+    values = np.column_stack([1 + 2 * times - times**2 + 0.5 * times**3, 3 - times])
+    t = np.linspace(0, 8, 41)
+    expect = np.column_stack([1 + 2 * t - t**2 + 0.5 * t**3, 3 - t])
+    assert cubic_at(t, times, values) == pytest.approx(expect, abs=1e-10)

@@ -64,9 +64,12 @@ def test_quick_pareto_end_to_end():
         _check_cheapest(surrogates, r["with_a_surrogate"][key], bound, "total_s")
     for stage in r["stages"].values():
         _check_front(stage["points"], stage["front"], stage["cost"])
-    # the DEM reference against the explicit pipe model: the default steps are within
-    # 0.1 % of 100 K (0.1 K) over the first 100 s, BDF2 at a uniform 5 s is not better
+    # the DEM reference against the explicit pipe model: the default steps (and the former
+    # staged ones) are within 0.1 % of 100 K (0.1 K) over the first 100 s, BDF2 at a uniform
+    # 5 s is not better
     dem = {p["setting"]: p for p in r["stages"]["dem"]["points"]}
-    assert dem["BDF2 staged (default)"]["error_max"] < 0.1
-    assert dem["BDF2 uniform 5 s"]["error_max"] > dem["BDF2 staged (default)"]["error_max"]
+    default = dem["BDF4 error-controlled, 3e-4 K (default)"]
+    assert default["error_max"] < 0.1
+    assert dem["BDF2 staged (the former default)"]["error_max"] < 0.1
+    assert dem["BDF2 uniform 5 s"]["error_max"] > default["error_max"]
     assert r["stages"]["dem"]["explicit"]["explicit_steps"] > 1000

@@ -39,10 +39,13 @@ def test_json_has_the_contract_keys_and_shapes(small_run):
         assert set(block["mean_temperature_k"]) >= times
         assert set(block["probes_k"]["A"]) >= times and set(block["probes_k"]["B"]) >= times
         assert block["wall_time_s"] > 0
-        # heated from below at 100 K from 0 K: bounded, and rising; the FVM's controller
-        # (0.1 K per step, not monotone) may pass 100 K by its error, about 1e-5 K here
+        # heated from below at 100 K from 0 K: bounded, and rising; neither controller is
+        # monotone (the DEM's BDF4 at 3e-4 K a step, the FVM's extrapolated Euler at 0.1 K):
+        # each may pass 100 K by its error (this small box is at 100 K by 500 s: about 1e-6 K
+        # and 1e-5 K over it here)
         series = [block["mean_temperature_k"][t] for t in ("500", "1000", "2000", "5000")]
-        assert 0 < series[0] <= series[-1] <= 100 + (1e-6 if block is result["dem"] else 0.1)
+        error = 3e-4 if block is result["dem"] else 0.1
+        assert 0 < series[0] <= series[-1] + error <= 100 + 2 * error
     for run in ("without_ml", "with_ml"):
         assert set(result["errors_percent"][run]) >= {"A", "B", "mean"}
         assert all(np.isfinite(result["errors_percent"][run][k]) for k in ("A", "B", "mean"))
@@ -51,7 +54,26 @@ def test_json_has_the_contract_keys_and_shapes(small_run):
     assert result["grid"] == {"nx": 10, "ny": 2, "dt_s": 1.0}
     assert result["fvm"]["with_ml"]["coupling"]["cells_sent"] == 20
     assert result["dem"]["energy_balance_residual"] < 1e-9
-    assert result["wall_time_s"]["total"] > 0
+    assert result["dem"]["scheme"] == "BDF4, error-controlled, 0.0003 K"
+
+
+def test_every_stage_is_named_and_the_stages_add_up_to_the_total(small_run):
+    """The wall times of the stages are consecutive laps of one clock, so their sum is the
+    total (a sum, not a duration threshold), and the human summary names every one."""
+    from grainheat.clients.scenes.validation.cli import STAGE_LABELS, summary_text
+
+    result, _, _ = small_run
+    walls = dict(result["wall_time_s"])
+    total = walls.pop("total")
+    assert list(walls) == ["start", "packing", "subregions", "setup", "dem_heat", "sampling",
+                           "checks", "fvm_without_ml", "service_start", "service_query",
+                           "fvm_with_ml", "service_stop", "comparison", "resolution_check",
+                           "summary", "report"]
+    assert sum(walls.values()) == pytest.approx(total, abs=1e-6)
+    assert min(walls.values()) >= 0
+    result["packing"]["file"] = "packing.h5"
+    line = next(x for x in summary_text(result).splitlines() if x.startswith("wall time"))
+    assert all(STAGE_LABELS[k] in line for k in walls) and f"total {total:.2f}" in line
 
 
 def test_report_files_are_written(small_run):
@@ -98,14 +120,15 @@ def test_the_default_controller_matches_the_methods_steps_in_fewer(small_run):
 
 
 def test_the_dem_heat_tolerance_says_what_it_did(small_run):
-    """``--heat-tolerance 0.01``: the DEM heat runs error-controlled, reports its steps, and
-    its answer at the output times is within 0.05 K of the staged BDF2 reference's."""
+    """``--heat-tolerance 0.01``: the DEM heat's controller at 0.01 K a step reports its
+    steps (fewer than at the default 3e-4 K), and its answer at the output times is within
+    0.05 K of the default's."""
     result, _, packing = small_run
     out = _run("validate", "--packing", str(packing), "--heat-tolerance", "0.01", "--json")
     assert out.returncode == 0, out.stderr[-3000:]
     adaptive = json.loads(out.stdout)
-    assert adaptive["dem"]["scheme"] == "adaptive, 0.01 K"
-    assert adaptive["dem"]["stepping"]["steps"] > 0
+    assert adaptive["dem"]["scheme"] == "BDF4, error-controlled, 0.01 K"
+    assert 0 < adaptive["dem"]["stepping"]["steps"] < result["dem"]["stepping"]["steps"]
     for t, value in result["dem"]["mean_temperature_k"].items():
         assert adaptive["dem"]["mean_temperature_k"][t] == pytest.approx(value, abs=0.05)
 

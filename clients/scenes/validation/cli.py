@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import logging
+import time
 from pathlib import Path
 
 from grainheat.services.cli_common import add_json_flag, from_flags
@@ -36,6 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wall-speed", type=float, default=None,
                    help="with --regenerate: wall speed after the fast approach, m/s "
                         "(default 0.02)")
+    p.add_argument("--preparation", choices=("equal_speeds", "equal_strain_rates"),
+                   default=None,
+                   help="with --regenerate: the strain path, equal wall speeds (the shipped "
+                        "packing's) or wall speeds in proportion to the box sides (another "
+                        "stress anisotropy; default equal_speeds)")
     steps = p.add_mutually_exclusive_group()
     steps.add_argument("--tolerance", type=float, default=None, metavar="K",
                        help="error-controlled FVM steps with this local error per step "
@@ -44,8 +50,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     steps.add_argument("--dt", type=float, default=None, metavar="S",
                        help="fixed implicit Euler steps of S s instead (the method's: --dt 1)")
     p.add_argument("--heat-tolerance", type=float, default=None, metavar="K",
-                   help="error-controlled DEM heat on the frozen network (default: the staged "
-                        "BDF2 steps)")
+                   help="local error per step of the DEM heat on the frozen network "
+                        "(error-controlled BDF4; default 3e-4 K, within 1e-3 K of a reference "
+                        "of 47 000 fine steps)")
+    p.add_argument("--coupled-timing", action="store_true",
+                   help="also time the explicit coupled DEM of the source for the speed-up "
+                        "figure (compiles the whole DEM engine once after an install, ~8 s; "
+                        "always with --out)")
     p.add_argument("--out", type=Path, default=None,
                    help="write the report there: validation.md and figures/validation_*.png "
                         "(the shipped report: --out docs)")
@@ -53,12 +64,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_validate, human=summary_text)
 
 
-PACKING_FLAGS = {"particles": "--particles", "seed": "--seed", "wall_speed": "--wall-speed"}
+PACKING_FLAGS = {"particles": "--particles", "seed": "--seed", "wall_speed": "--wall-speed",
+                 "preparation": "--preparation"}
 SETTINGS_FLAGS = {"fvm_tolerance": "--tolerance", "fvm_dt": "--dt",
                   "heat_tolerance": "--heat-tolerance"}
 
 
-def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None):
+def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None,
+                 preparation: str | None = None):
     """The default (paper) spec, or a smaller box of the same shape and box porosity."""
     from grainheat.services.rve.packing import PackingSpec  # the DEM: not at --help
 
@@ -72,6 +85,8 @@ def packing_spec(particles: int | None, seed: int | None, wall_speed: float | No
         update["seed"] = seed
     if wall_speed is not None:
         update["wall_speed"] = wall_speed
+    if preparation is not None:
+        update["preparation"] = preparation
     return from_flags(PackingSpec, PACKING_FLAGS, **{**base.model_dump(), **update})
 
 
@@ -97,6 +112,7 @@ class StepBar:
 
 
 def cmd_validate(args: argparse.Namespace) -> dict:
+    started = time.perf_counter()  # the stages' clock: wall_time_s adds up to its total
     # the DEM, the database and the service: imported when the command runs, not at --help
     from grainheat.db.store import default_db_path, default_packing_path
     from grainheat.services.inference.registry import choose_model
@@ -107,27 +123,34 @@ def cmd_validate(args: argparse.Namespace) -> dict:
         save_packing,
     )
 
-    from .scene import ValidationSettings, run_validation
+    from .scene import Laps, ValidationSettings, run_validation
 
     log = logging.getLogger("grainheat.validate")
     path = args.packing or default_packing_path()
-    if not args.regenerate and (args.particles, args.seed, args.wall_speed) != (None,) * 3:
-        raise ValueError("--particles, --seed and --wall-speed need --regenerate")
+    if not args.regenerate and (args.particles, args.seed, args.wall_speed,
+                                args.preparation) != (None,) * 4:
+        raise ValueError("--particles, --seed, --wall-speed and --preparation need "
+                         "--regenerate")
     if args.out is not None:
         if importlib.util.find_spec("matplotlib") is None:
             raise ValueError("--out draws the figures and needs the plots extra: "
                              "pip install 'grainheat[plots]' (or -e '.[plots]')")
     tolerance = RECOMMENDED_FVM_TOLERANCE if args.tolerance is None else args.tolerance
     stepping = {"fvm_dt": args.dt} if args.dt is not None else {"fvm_tolerance": tolerance}
+    if args.heat_tolerance is not None:
+        stepping["heat_tolerance"] = args.heat_tolerance
     settings = from_flags(ValidationSettings, SETTINGS_FLAGS,
                           resolution_check=args.out is not None,
-                          heat_tolerance=args.heat_tolerance, **stepping)
+                          coupled_timing=args.coupled_timing or args.out is not None,
+                          **stepping)
     model = choose_model(args.model, args.db)
     if not Path(model).is_file():
         raise ValueError(f"no model file at {model}")
+    laps = Laps(started)
+    laps.lap("start")  # imports, settings, the model's choice
     made = None
     if args.regenerate:
-        spec = packing_spec(args.particles, args.seed, args.wall_speed)
+        spec = packing_spec(args.particles, args.seed, args.wall_speed, args.preparation)
         log.info("making the reference packing: %d disks in %.4g m × %.4g m", spec.particles,
                  spec.width, spec.height)
         bar = StepBar("packing")
@@ -139,10 +162,11 @@ def cmd_validate(args: argparse.Namespace) -> dict:
         made = packing.provenance
     else:
         packing = load_packing(path)
+    laps.lap("packing")
     bar = StepBar("dem heat")
     try:
         run = run_validation(packing, Path(model), settings, progress=bar.heat,
-                             db=args.db or default_db_path())
+                             db=args.db or default_db_path(), laps=laps)
     finally:
         bar.close()
     result, arrays = run.summary, run.arrays
@@ -154,7 +178,21 @@ def cmd_validate(args: argparse.Namespace) -> dict:
         from .report import write_report  # matplotlib: only for --out
 
         result["files"] = write_report(Path(args.out), result, arrays, packing)
+        laps.lap("report")
+    walls = result["wall_time_s"]  # laps.walls: the stages in order, the total last
+    walls.pop("total")
+    walls["total"] = laps.total()
     return result
+
+
+STAGE_LABELS = {"start": "start (imports, settings)", "packing": "packing", "subregions":
+                "sub-regions", "setup": "DEM set-up", "dem_heat": "DEM heat", "sampling":
+                "DEM sampling", "checks": "checks",
+                "fvm_without_ml": "FVM without ML", "service_start": "service wait",
+                "service_query": "service query", "fvm_with_ml": "FVM with ML",
+                "service_stop": "service stop", "comparison": "comparison",
+                "resolution_check": "resolution check", "summary": "summary",
+                "report": "report"}
 
 
 def summary_text(r: dict) -> str:
@@ -184,11 +222,14 @@ def summary_text(r: dict) -> str:
         e = late[run]
         lines.append(f"  {run + ', after ' + format(late['after_s'], '.1f') + ' s':42s} "
                      f"{e['A']:6.2f} {e['B']:6.2f} {e['mean']:6.2f}")
-    w = r["wall_time_s"]
-    lines.append(f"wall time (s): DEM heat {w['dem_heat']:.2f}, FVM without ML "
-                 f"{w['fvm_without_ml']:.2f}, with ML {w['fvm_with_ml']:.2f} (service start "
-                 f"{w['service_start']:.2f}), total {w['total']:.1f}; explicit coupled DEM "
-                 f"(extrapolated) {dem['coupled_dem']['extrapolated_5000_s_heating_s']:.3g}")
+    w = dict(r["wall_time_s"])
+    total = w.pop("total")
+    stages = " + ".join(f"{STAGE_LABELS.get(k, k)} {v:.2f}" for k, v in w.items())
+    lines.append(f"wall time (s): {stages} = total {total:.2f}")
+    coupled = dem.get("coupled_dem")
+    if coupled:
+        lines.append("the explicit coupled DEM of the source, extrapolated to 5000 s of heating: "
+                     f"{coupled['extrapolated_5000_s_heating_s']:.3g} s")
     if "files" in r:
         lines.append(f"report: {r['files']['report']}")
     else:

@@ -252,13 +252,21 @@ def fvm_stepping(r: dict) -> str:
     return f"{name} dt = {r['grid']['dt_s']:g} s ({steps} steps)"
 
 
+def dem_stepping(dem: dict) -> str:
+    """How the DEM heat stepped, in words: its stages, or its controller's steps."""
+    if dem["steps"]:
+        return ", ".join(f"dt = {s['dt_s']:g} s to {s['until_s']:g} s" for s in dem["steps"])
+    st = dem["stepping"]
+    return (f"{st['steps']} steps from {st['first_step_s']:.2g} s at the start to "
+            f"{st['largest_step_s']:g} s, {st['factorizations']} factorizations")
+
+
 def _compared_times(r: dict) -> str:
     """Which times the errors compare, in words."""
-    steps = ", ".join(f"every {s['dt_s']:g} s to {s['until_s']:g} s" for s in r["dem"]["steps"])
-    steps = f" ({steps})" if steps else ""
-    if r["fvm"]["without_ml"]["scheme"].startswith("adaptive") or not steps:
-        return (f"every step of the FVM, the DEM heat{steps} interpolated linearly to "
-                "them")
+    steps = f" ({dem_stepping(r['dem'])})"
+    if r["fvm"]["without_ml"]["scheme"].startswith("adaptive") or not r["dem"]["steps"]:
+        return (f"every step of the FVM, the DEM heat{steps} interpolated to them (the cubic "
+                "through its four nearest steps)")
     return f"every step of the DEM heat{steps} that is an FVM step"
 
 
@@ -311,7 +319,7 @@ def markdown(r: dict, figs: dict) -> str:
     p, sub, dem, err = r["packing"], r["subregions"], r["dem"], r["errors_percent"]
     nan = float("nan")
     prov = p.get("provenance", {})
-    steps_text = ", ".join(f"dt = {s['dt_s']:g} s to {s['until_s']:g} s" for s in dem["steps"])
+    steps_text = dem_stepping(dem)
     times = [f"{t:g}" for t in OUTPUT_TIMES]
     temps = [["", *[f"{t} s" for t in times]]]
     for label, block in (("DEM", dem), ("FVM without ML", r["fvm"]["without_ml"]),
@@ -331,22 +339,36 @@ def markdown(r: dict, figs: dict) -> str:
     wall = r["wall_time_s"]
     ex, co = dem["explicit_check"], dem["coupled_dem"]
     fvm_steps = r["fvm"]["without_ml"]["solver"]["time_steps_s"]
+    described = {
+        "start": "start: imports, settings, the model's choice",
+        "packing": "reading (or making) the reference packing",
+        "subregions": "sub-region homogenization (Eq. 12, 17)",
+        "setup": "the FVM grid, the probe windows, the conductance graph",
+        "dem_heat": f"DEM heat, frozen network, {dem['scheme']}, {steps_text}, 5000 s",
+        "sampling": "the DEM's cell means at the output times",
+        "checks": "the explicit pipe-model check"
+                  + (" and the coupled-DEM timing" if co else ""),
+        "fvm_without_ml": f"FVM without ML (whole run: set-up, factorizations, "
+                          f"{fvm_stepping(r)})",
+        "service_start": "the wait for the service (started in the background first)",
+        "service_query": "the service's K for the sub-regions, its model card",
+        "fvm_with_ml": "FVM with ML (the same, K from the service over HTTP)",
+        "service_stop": "service shut-down",
+        "comparison": "the errors against the DEM",
+        "resolution_check": "the resolution check (160 × 32 cells, the steady check, the "
+                            "database)",
+        "summary": "the summary"}
     stages = [["stage", "wall time (s)"],
-              ["reference packing (DEM compression + relaxation, made once, shipped)",
-               f"{prov.get('wall_time_s', {}).get('total', float('nan')):.1f}"],
-              ["sub-region homogenization (Eq. 12, 17)", f"{wall['subregions']:.3f}"],
-              [f"DEM heat, frozen network, {dem['scheme']}, {steps_text}, 5000 s",
-               f"{wall['dem_heat']:.2f}"],
-              [f"FVM without ML (whole run: set-up, factorizations, {fvm_stepping(r)})",
-               f"{wall['fvm_without_ml']:.2f}"],
-              ["FVM with ML (the same, K from the service over HTTP)",
-               f"{wall['fvm_with_ml']:.2f}"],
-              ["FVM time stepping alone", f"{fvm_steps:.3f}"],
-              ["service start-up", f"{wall['service_start']:.2f}"],
-              [f"explicit coupled DEM, timed over {co['steps_timed']} steps of "
-               f"{co['time_step_s']:.3g} s, extrapolated to 5000 s",
-               f"{co['extrapolated_5000_s_heating_s']:.3g}"],
-              ["whole validate command (this run)", f"{wall['total']:.1f}"]]
+              ["reference packing (DEM compression + relaxation, made once, shipped; not in "
+               "the total)", f"{prov.get('wall_time_s', {}).get('total', float('nan')):.1f}"],
+              *[[described.get(k, k), f"{v:.3f}"] for k, v in wall.items() if k != "total"],
+              ["whole validate command (this run, before the report: the sum of the above)",
+               f"{wall['total']:.2f}"],
+              ["FVM time stepping alone (within the FVM without ML)", f"{fvm_steps:.3f}"]]
+    if co:
+        stages.append([f"explicit coupled DEM, timed over {co['steps_timed']} steps of "
+                       f"{co['time_step_s']:.3g} s, extrapolated to 5000 s (not run)",
+                       f"{co['extrapolated_5000_s_heating_s']:.3g}"])
     sp = r["speedup"]
     late = r["errors_percent_resolved"]
     errors_late = [["run", "A (%)", "B (%)", "mean (%)"]] + [
@@ -409,8 +431,10 @@ fixed, so no disk moves while it heats (thermal expansion is not modelled). The 
 conductances k a_p / l_p depend on the geometry alone and are constants; the explicit coupled
 DEM of the source re-evaluates the same constants at every mechanical step (~2·10⁻⁵ s) and so
 solves the same linear system C dT/dt = −L T + b with forward Euler at a step 10⁵ times
-smaller than the heat needs. Implicit BDF2 on the frozen graph is stable at any step; its step
-error is in BENCHMARKS.md, and the explicit pipe model is checked against it below.
+smaller than the heat needs. Implicit BDF (error-controlled BDF4 by default) on the frozen graph
+is stable at any step, since C⁻¹L has real eigenvalues ≥ 0; its step error is in BENCHMARKS.md
+(within 1e-3 K of a reference of 47 000 fine steps), and the explicit pipe model is checked
+against it below.
 
 T(0) = 0 K, bottom wall at 100 K, other walls insulated, 5000 s. DEM: the pipe model
 (Eq. 10–11) on the frozen contact network, {dem['scheme']} with {steps_text} (fine steps at the

@@ -12,6 +12,7 @@ the RMS difference over the profile's cells, at each output time.
 """
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,12 +45,12 @@ from grainheat.services.contracts.wire import Outside
 from grainheat.services.dem.thermal import FrozenNetwork, contact_graph
 from grainheat.services.inference.launch import start_service, stop_service
 from grainheat.services.rve.heating import (
-    DEFAULT_STEPS,
+    HEAT_ORDER,
+    HEAT_TOLERANCE,
     coupled_step_time,
     explicit_check,
     heated_graph,
     solve_heat,
-    solve_heat_adaptive,
 )
 from grainheat.services.rve.packing import Packing
 from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
@@ -60,6 +61,27 @@ BASE_SCENE = Path(__file__).resolve().parent.parent / "baseline_isotropic.toml"
 ROWS, COLUMNS = 2, 10
 OUTPUT_TIMES = (500.0, 1000.0, 2000.0, 5000.0)
 TEMPERATURE_SCALE = 100.0  # K, the bottom wall's temperature: errors are in % of it
+
+
+class Laps:
+    """Wall times of consecutive stages: each :meth:`lap` is the time since the previous one
+    (or ``start``, a ``time.perf_counter()``), so the stages add up to :meth:`total`."""
+
+    def __init__(self, start: float | None = None):
+        self.walls: dict[str, float] = {}
+        self.start = time.perf_counter() if start is None else start
+        self.last = self.start
+
+    def lap(self, name: str) -> float:
+        """Book the time since the last lap to ``name`` (added to it if it ran before), s."""
+        now = time.perf_counter()
+        self.walls[name] = self.walls.get(name, 0.0) + now - self.last
+        self.last = now
+        return self.walls[name]
+
+    def total(self) -> float:
+        """s from the start to the last lap: the sum of the stages."""
+        return self.last - self.start
 
 
 class ValidationSettings(BaseModel):
@@ -78,14 +100,22 @@ class ValidationSettings(BaseModel):
                           description="s, implicit Euler (with fvm_tolerance: the first step); "
                                       "it must divide t_end")
     fvm_scheme: str = Field("euler", description="with a fixed dt: euler (the method), bdf2")
-    checks: bool = Field(True, description="the explicit pipe-model check and the coupled-DEM "
-                                           "timing")
-    heat_tolerance: float | None = Field(None, gt=0, le=10.0,
-                                         description="K: error-controlled DEM heat instead of "
-                                                     "heat_steps")
-    heat_steps: tuple[tuple[float, float], ...] = Field(
-        DEFAULT_STEPS, description="((until s, dt s), ...), BDF2 on the frozen network")
-    heat_scheme: str = "bdf2"
+    checks: bool = Field(True, description="the explicit pipe-model check (and, with "
+                                           "coupled_timing, the coupled-DEM timing)")
+    coupled_timing: bool = Field(False, description="time the explicit coupled DEM over "
+                                                    "coupled_steps for the speed-up figure: "
+                                                    "it compiles the whole DEM engine (8.5 s "
+                                                    "once after an install), so only for the "
+                                                    "report")
+    heat_tolerance: float = Field(HEAT_TOLERANCE, gt=0, le=10.0,
+                                  description="K: local error per step of the error-controlled "
+                                              "DEM heat (BDF of heat_order on the frozen "
+                                              "network)")
+    heat_order: int = Field(HEAT_ORDER, ge=1, le=4, description="its BDF order")
+    heat_steps: tuple[tuple[float, float], ...] | None = Field(
+        None, description="((until s, dt s), ...): fixed stages of heat_scheme instead of the "
+                          "controller (e.g. heating.STAGED_STEPS)")
+    heat_scheme: str = Field("bdf2", description="with heat_steps: bdf2 or euler")
     explicit_window: float = Field(100.0, gt=0, description="s of explicit pipe model for the "
                                                             "check (on a step)")
     coupled_steps: int = Field(400, ge=1, description="mechanical steps timed for the "
@@ -112,10 +142,10 @@ class ValidationSettings(BaseModel):
 
     @field_validator("heat_steps")
     @classmethod
-    def _heat_stages_end_with_the_run(cls, steps: tuple, info: ValidationInfo) -> tuple:
+    def _heat_stages_end_with_the_run(cls, steps: tuple | None,
+                                      info: ValidationInfo) -> tuple | None:
         t_end = info.data.get("t_end")
-        if info.data.get("heat_tolerance") is None and t_end is not None and (
-                abs(steps[-1][0] - t_end) > 1e-9):
+        if steps is not None and t_end is not None and abs(steps[-1][0] - t_end) > 1e-9:
             raise ValueError(f"the heat stages end at {steps[-1][0]:g} s, the scene at "
                              f"{t_end:g} s")
         return steps
@@ -181,7 +211,7 @@ class DemReference:
     heat: Any  # HeatSolution
     sampler: CellSampler
     graph: Any
-    walls: dict  # s, the stages' wall times
+    walls: dict  # s, the stages' wall times (subregions, setup, dem_heat, sampling)
     dem_fields: dict  # output time s -> the DEM's cell means on the grid, K [ny, nx]
     profiles: dict  # profile name -> (rows, columns) of its cells
 
@@ -204,8 +234,10 @@ def probe_layout(packing: Packing, settings: ValidationSettings):
 
 
 def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
-                  progress=None) -> DemReference:
-    """Sub-region microstructure and the DEM heat solution on the scene's FVM grid."""
+                  progress=None, laps: Laps | None = None) -> DemReference:
+    """Sub-region microstructure and the DEM heat solution on the scene's FVM grid; its
+    stages are booked on ``laps`` (a new clock if None) and kept in ``walls``."""
+    laps = laps or Laps()
     settings = settings or ValidationSettings()
     spec, material = packing.spec, packing.spec.material
     w, h = spec.width, spec.height
@@ -215,28 +247,27 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     walls = {}
 
     # 3. the local microstructure
-    t0 = time.perf_counter()
     maps = homogenize_subregions(packing.position, packing.radius, packing.pairs,
                                  (0.0, w, 0.0, h), ROWS, COLUMNS)
-    walls["subregions"] = time.perf_counter() - t0
+    walls["subregions"] = laps.lap("subregions")
 
     # 2. the DEM heat solution, sampled on the FVM grid
     grid, probes, windows, cell_of_disk = probe_layout(packing, settings)
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
-    if settings.heat_tolerance is None:
-        heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
-                          settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES),
-                          progress)
-    else:
-        heat = solve_heat_adaptive(graph, area, cell_of_disk, windows, settings.heat_tolerance,
-                                   settings.t_end, (settings.explicit_window, *OUTPUT_TIMES))
-    walls["dem_heat"] = heat.wall_time
+    walls["setup"] = laps.lap("setup")
+    heat = solve_heat(graph, area, cell_of_disk, windows, settings.heat_steps,
+                      settings.heat_scheme, (settings.explicit_window, *OUTPUT_TIMES), progress,
+                      t_end=settings.t_end, tolerance=settings.heat_tolerance,
+                      order=settings.heat_order)
+    walls["dem_heat"] = laps.lap("dem_heat")
     sampler = CellSampler(packing.position, area, grid.x_faces, grid.y_faces, heat.active)
+    dem_fields = {t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES}
+    profiles = profile_cells(grid, probes, h)
+    walls["sampling"] = laps.lap("sampling")
     return DemReference(settings=settings, maps=maps, grid=grid, probes=probes,
                         windows=windows, heat=heat, sampler=sampler, graph=graph, walls=walls,
-                        dem_fields={t: sampler.field(heat.snapshots[t]) for t in OUTPUT_TIMES},
-                        profiles=profile_cells(grid, probes, h))
+                        dem_fields=dem_fields, profiles=profiles)
 
 
 def run_fvm(packing: Packing, reference: DemReference, conductivity,
@@ -286,11 +317,13 @@ def compare(packing: Packing, reference: DemReference, run: dict,
                                     range(len(windows[c]))], axis=0)
                         for c, p in enumerate(probes)}
     dem_all = {"mean": heat.mean, **{name: heat.cells[:, c] for c, name in enumerate(probes)}}
-    if settings.fvm_tolerance is not None or settings.heat_tolerance is not None:
-        # the FVM's own step times, the DEM interpolated linearly to them: between its steps
-        # the FVM has no answer of its own, and an adaptive DEM's steps are rarely FVM steps
+    if settings.fvm_tolerance is not None or not heat.fixed_steps:
+        # the FVM's own step times, the DEM interpolated to them (the cubic through its four
+        # nearest steps): between its steps the FVM has no answer of its own, and the
+        # controlled DEM's steps are rarely FVM steps
         times = np.asarray(arrays["times"])
-        dem_series = {key: np.interp(times, heat.times, v) for key, v in dem_all.items()}
+        interpolated = heat.series_at(times)
+        dem_series = {key: interpolated[:, c] for c, key in enumerate(dem_all)}
         fvm_series = {"mean": np.asarray(arrays["mean"]),
                       **{p: np.asarray(arrays["probes"][p]) for p in probes}}
     else:  # the DEM's times that are FVM steps
@@ -371,7 +404,7 @@ class ValidationResult:
 
 def run_checks(packing: Packing, reference: DemReference) -> Checks:
     """The explicit pipe-model check over the reference's first window and the coupled DEM's
-    time per step (docs/validation.md), if the settings ask for them."""
+    time per step (docs/validation.md), as far as the settings ask for them."""
     settings, material = reference.settings, packing.spec.material
     t0 = time.perf_counter()
     explicit = coupled = None
@@ -379,28 +412,67 @@ def run_checks(packing: Packing, reference: DemReference) -> Checks:
         explicit = explicit_check(packing, material, reference.graph,
                                   reference.heat.snapshots[float(settings.explicit_window)],
                                   settings.explicit_window)
-        coupled = coupled_step_time(packing, material, settings.coupled_steps)
+        if settings.coupled_timing:
+            coupled = coupled_step_time(packing, material, settings.coupled_steps)
     return Checks(explicit, coupled, time.perf_counter() - t0)
 
 
-def run_with_ml(packing: Packing, reference: DemReference, model: Path,
-                walls: dict) -> tuple[dict, ServiceAnswer]:
-    """The FVM with K from the real inference service (started on a free loopback port for
-    this run, stopped after); adds the service's start and the run to ``walls``."""
+class BackgroundService:
+    """The inference service on a free loopback port, started in a thread at once: its own
+    start-up (a child process importing onnxruntime and FastAPI, ~1.6 s) then overlaps
+    whatever this process does meanwhile. :meth:`wait` gives (process, base URL) once it is
+    ready; :meth:`close` stops it (after waiting for a start still under way)."""
+
+    def __init__(self, model: Path):
+        self._result: tuple[Any, str] | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._start, args=(model,), daemon=True,
+                                        name="grainheat-service-start")
+        self._thread.start()
+
+    def _start(self, model: Path) -> None:
+        try:
+            self._result = start_service(model)
+        except BaseException as err:  # handed to the caller by wait()
+            self._error = err
+
+    def wait(self) -> tuple[Any, str]:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        assert self._result is not None
+        return self._result
+
+    def close(self) -> None:
+        self._thread.join()
+        if self._result is not None:
+            stop_service(self._result[0])
+            self._result = None
+
+
+def run_with_ml(packing: Packing, reference: DemReference, service: BackgroundService | Path,
+                laps: Laps) -> tuple[dict, ServiceAnswer]:
+    """The FVM with K from the real inference service (``service``, or a model file to start
+    it from now; stopped after); books service_start (what is left to wait of its start),
+    service_query (the sub-regions' K and the model card, for the report), fvm_with_ml and
+    service_stop on ``laps``."""
     settings, maps = reference.settings, reference.maps
-    t0 = time.perf_counter()
-    proc, url = start_service(model)
-    walls["service_start"] = time.perf_counter() - t0
+    if not isinstance(service, BackgroundService):
+        service = BackgroundService(service)
     try:
+        _, url = service.wait()
+        laps.lap("service_start")
         with ConductivityClient(url) as client:
             answer = client.conductivity(maps.porosity.ravel(), maps.scalar_fabric.ravel(),
                                          packing.spec.material.conductivity, settings.outside)
             card = client.model()
         ml = ConductivitySpec(provider="http", url=url, outside=settings.outside)
+        laps.lap("service_query")
         run = run_fvm(packing, reference, ml)
-        walls["fvm_with_ml"] = run["wall_time_s"]
+        laps.lap("fvm_with_ml")
     finally:
-        stop_service(proc)
+        service.close()
+        laps.lap("service_stop")
     return run, ServiceAnswer(np.asarray(answer.conductivity).reshape(ROWS, COLUMNS, 3),
                               np.asarray(answer.inside).reshape(ROWS, COLUMNS), card)
 
@@ -418,14 +490,19 @@ def resolution_check(packing: Packing, reference: DemReference, base_mean_error:
     direct = direct_conductivity(packing, maps)
     arrays = run_scene(fvm_scene(packing, maps, fine, reference.probes, direct),
                        BASE_SCENE.parent, keep_arrays=True)["arrays"]
-    step_of = heat.times / fine.fvm_dt
-    common = np.abs(step_of - np.rint(step_of)) < 1e-9  # DEM steps that are fine steps
-    signed = (arrays["mean"][np.rint(step_of[common]).astype(int)] - heat.mean[common])
+    if heat.fixed_steps:  # the DEM steps that are fine steps
+        step_of = heat.times / fine.fvm_dt
+        common = np.abs(step_of - np.rint(step_of)) < 1e-9
+        times = heat.times[common]
+        signed = arrays["mean"][np.rint(step_of[common]).astype(int)] - heat.mean[common]
+    else:  # every fine step, the controlled DEM interpolated to it (as in compare)
+        times = np.asarray(arrays["times"])
+        signed = np.asarray(arrays["mean"]) - heat.series_at(times)[:, 0]
     d = 100.0 * np.abs(signed) / TEMPERATURE_SCALE
-    late = heat.times[common] >= after
+    late = times >= after
     resolution = {"grid": f"{fine.nx} × {fine.ny}", "dt_s": fine.fvm_dt,
                   "mean_all": float(d.max()), "mean_resolved": float(d[late].max()),
-                  "at_time_s": float(heat.times[common][np.argmax(d)]),
+                  "at_time_s": float(times[np.argmax(d)]),
                   "signed_at_max": float(signed[np.argmax(d)]),
                   "after_s": after, "base_mean_all": base_mean_error,
                   "steady": steady_check(packing, maps, reference.grid),
@@ -488,23 +565,33 @@ def _speedup(heat_wall: float, run: dict, coupled: dict | None) -> dict:
 
 
 def run_validation(packing: Packing, model: Path, settings: ValidationSettings | None = None,
-                   progress=None, db: Path | None = None) -> ValidationResult:
+                   progress=None, db: Path | None = None,
+                   laps: Laps | None = None) -> ValidationResult:
     """Stages 2–5 of the validation scene on ``packing``: the DEM reference, its checks, the
     FVM without ML and with ML, the comparison and (``settings.resolution_check``) the
-    resolution check."""
-    t_start = time.perf_counter()
-    reference = dem_reference(packing, settings, progress)
-    settings = reference.settings
-    maps, heat, probes = reference.maps, reference.heat, reference.probes
-    spec = packing.spec
-    walls = dict(reference.walls)
-    checks = run_checks(packing, reference)
-    walls["checks"] = checks.wall_time
+    resolution check. Every stage's wall time is booked on ``laps`` (a clock started here if
+    None, or the caller's, which booked its own stages before) and ``wall_time_s`` of the
+    summary is that dict: the stages in order, then ``total``, their sum. The service starts
+    in the background first (:class:`BackgroundService`), so its start-up overlaps the DEM
+    stages; service_start is what is left to wait of it."""
+    laps = laps or Laps()
+    service = BackgroundService(model)
+    try:
+        reference = dem_reference(packing, settings, progress, laps)
+        settings = reference.settings
+        checks = run_checks(packing, reference)
+        laps.lap("checks")
 
-    # 4. the FVM without ML (direct K) and with ML (the service)
-    runs = {"without_ml": run_fvm(packing, reference, direct_conductivity(packing, maps))}
-    walls["fvm_without_ml"] = runs["without_ml"]["wall_time_s"]
-    runs["with_ml"], answer = run_with_ml(packing, reference, model, walls)
+        # 4. the FVM without ML (direct K) and with ML (the service)
+        maps = reference.maps
+        runs = {"without_ml": run_fvm(packing, reference, direct_conductivity(packing, maps))}
+        laps.lap("fvm_without_ml")
+        runs["with_ml"], answer = run_with_ml(packing, reference, service, laps)
+    finally:
+        service.close()  # (a no-op once run_with_ml has stopped it)
+    heat, probes = reference.heat, reference.probes
+    spec = packing.spec
+    walls = laps.walls
 
     # 5. the comparison
     result_runs: dict[str, dict] = {}
@@ -521,9 +608,12 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                              "wall_time_s": run["wall_time_s"], "cells": run["cells"],
                              "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
-    resolution = (resolution_check(packing, reference, errors["without_ml"]["mean"], answer, db)
-                  if settings.resolution_check else None)
-    walls["total"] = time.perf_counter() - t_start
+    laps.lap("comparison")
+    resolution = None
+    if settings.resolution_check:
+        resolution = resolution_check(packing, reference, errors["without_ml"]["mean"],
+                                      answer, db)
+        laps.lap("resolution_check")
     summary = {
         "packing": {"particles": packing.n, "width_m": spec.width, "height_m": spec.height,
                     "porosity": float(maps.porosity.mean()),
@@ -552,6 +642,8 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         dem_series={"mean": heat.mean, **{name: heat.cells[:, c]
                                           for c, name in enumerate(probes)}},
         dem_times=heat.times, profiles=reference.profiles)
+    laps.lap("summary")
+    walls["total"] = laps.total()
     return ValidationResult(summary, arrays)
 
 
