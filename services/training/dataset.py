@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
 INPUTS = ("porosity", "f")  # the method's (η, f)
 
 
