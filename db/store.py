@@ -555,6 +555,13 @@ def default_packing_path() -> Path:
     return Path(__file__).resolve().parent / "data" / "validation_packing.h5"
 
 
+def suite_packing_paths() -> list[Path]:
+    """The shipped suite of reference packings: the default one, then ``db/data/packings``
+    (seeds and preparations, docs/validation.md)."""
+    folder = default_packing_path().parent / "packings"
+    return [default_packing_path(), *sorted(folder.glob("*.h5"))]
+
+
 def default_db_path() -> Path:
     """The shipped database, or $GRAINHEAT_DB."""
     return Path(os.environ.get("GRAINHEAT_DB", Path(__file__).resolve().parent / "data" /

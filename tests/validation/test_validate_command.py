@@ -142,6 +142,7 @@ def test_the_dem_heat_tolerance_says_what_it_did(small_run):
     (("--regenerate", "--particles", "5"), "--particles"),
     (("--regenerate", "--wall-speed", "-1"), "--wall-speed"),
     (("--packing", "/nonexistent/p.h5"), "no packing file"),
+    (("--suite", "--packing", "/nonexistent/p.h5"), "not with --packing"),
 ])
 def test_bad_input_is_a_clear_error(args, expect, tmp_path):
     out = _run("validate", *args, "--json", timeout=120)

@@ -60,6 +60,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="write the report there: validation.md and figures/validation_*.png "
                         "(the shipped report: --out docs)")
+    p.add_argument("--suite", action="store_true",
+                   help="run the scene on every packing of the shipped suite (the default "
+                        "one and db/data/packings: three seeds × two preparations) and "
+                        "report each and the worst case (not with --packing, --regenerate, "
+                        "--out)")
     add_json_flag(p)
     p.set_defaults(func=cmd_validate, human=summary_text)
 
@@ -126,6 +131,9 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     from .scene import Laps, ValidationSettings, run_validation
 
     log = logging.getLogger("grainheat.validate")
+    if args.suite and (args.packing or args.regenerate or args.out):
+        raise ValueError("--suite runs the shipped packings: not with --packing, "
+                         "--regenerate or --out")
     path = args.packing or default_packing_path()
     if not args.regenerate and (args.particles, args.seed, args.wall_speed,
                                 args.preparation) != (None,) * 4:
@@ -146,6 +154,8 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     model = choose_model(args.model, args.db)
     if not Path(model).is_file():
         raise ValueError(f"no model file at {model}")
+    if args.suite:
+        return _run_suite(settings, Path(model), args.db or default_db_path())
     laps = Laps(started)
     laps.lap("start")  # imports, settings, the model's choice
     made = None
@@ -195,8 +205,57 @@ STAGE_LABELS = {"start": "start (imports, settings)", "packing": "packing", "sub
                 "report": "report"}
 
 
+def _run_suite(settings, model: Path, db: Path) -> dict:
+    """The scene on every packing of the suite: per packing the three error views (max over
+    all times, after one cell's diffusion time) without and with ML, and the worst case."""
+    from grainheat.db.store import suite_packing_paths
+    from grainheat.services.rve.packing import load_packing
+
+    from .scene import run_validation
+
+    rows = []
+    for path in suite_packing_paths():
+        packing = load_packing(path)
+        r = run_validation(packing, model, settings, db=db).summary
+        mechanics = packing.provenance.get("mechanics", {})
+        rows.append({"packing": _relative(path),
+                     "preparation": packing.spec.preparation, "seed": packing.spec.seed,
+                     "wall_stress_ratio_yy_xx": mechanics.get("wall_stress_ratio_yy_xx"),
+                     "errors_percent": {k: {q: r["errors_percent"][k][q]
+                                            for q in ("A", "B", "mean")}
+                                        for k in ("without_ml", "with_ml")},
+                     "errors_percent_resolved": {
+                         k: r["errors_percent_resolved"][k] for k in ("without_ml",
+                                                                      "with_ml")},
+                     "resolved_after_s": r["errors_percent_resolved"]["after_s"]})
+    worst = {k: {q: max(row["errors_percent"][k][q] for row in rows)
+                 for q in ("A", "B", "mean")} for k in ("without_ml", "with_ml")}
+    return {"suite": rows, "worst_percent": worst, "model": str(model)}
+
+
+def suite_text(r: dict) -> str:
+    """The suite's table: max over time of |T_FVM − T_DEM| / 100 K, %."""
+    lines = ["packing                                        σyy/σxx   without ML: A     B  mean"
+             "    with ML: A     B  mean"]
+    for row in r["suite"]:
+        e = row["errors_percent"]
+        ratio = row["wall_stress_ratio_yy_xx"]
+        lines.append(f"{row['packing']:<46} {ratio if ratio is None else f'{ratio:7.2f}'}   "
+                     + "  ".join(f"{e['without_ml'][q]:5.2f}" for q in ("A", "B", "mean"))
+                     + "       " + "  ".join(f"{e['with_ml'][q]:5.2f}"
+                                             for q in ("A", "B", "mean")))
+    w = r["worst_percent"]
+    lines.append("worst: without ML " + " / ".join(f"{q} {w['without_ml'][q]:.2f}" for q in
+                                                   ("A", "B", "mean"))
+                 + " %; with ML " + " / ".join(f"{q} {w['with_ml'][q]:.2f}" for q in
+                                               ("A", "B", "mean")) + " %")
+    return "\n".join(lines)
+
+
 def summary_text(r: dict) -> str:
     """The human summary of a validation run (``--json`` prints everything)."""
+    if "suite" in r:
+        return suite_text(r)
     p, sub, dem = r["packing"], r["subregions"], r["dem"]
     times = ("500", "1000", "2000", "5000")
     lines = [f"packing: {p['particles']} disks, {p['width_m']:.4f} m × {p['height_m']:.4f} m, "

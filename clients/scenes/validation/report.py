@@ -314,6 +314,22 @@ def _signed(res: dict | None) -> str:
             f" (at t = {res['at_time_s']:g} s)")
 
 
+def _mechanics_text(provenance: dict) -> str:
+    """The state the packing's equilibrium rests on, where its file keeps it."""
+    m = provenance.get("mechanics")
+    if not m:
+        return ""
+    ratio = m.get("wall_stress_ratio_yy_xx")
+    walls = (f" Wall stresses σxx {m['wall_stress_xx_pa'] / 1e3:.1f} kPa, σyy "
+             f"{m['wall_stress_yy_pa'] / 1e3:.1f} kPa (σyy/σxx **{ratio:.2f}**: the state "
+             "(η, f) cannot see, docs/method.md §4)." if ratio is not None else "")
+    return (f"{walls} Coordination {m['coordination']:.2f} contacts per disk "
+            f"({m['coordination_of_touching_disks']:.2f} over the disks that touch anything), "
+            f"{m['rattlers']} rattlers, {m['single_contact_disks']} disks held by a single "
+            "contact. The file keeps the mechanical state, so the DEM restarts from it "
+            "(`services.rve.packing.restart`).")
+
+
 def markdown(r: dict, figs: dict) -> str:
     """The report text, from the summary ``r`` (every figure in it comes from ``r``)."""
     p, sub, dem, err = r["packing"], r["subregions"], r["dem"], r["errors_percent"]
@@ -400,7 +416,7 @@ criterion `{eq.get('criterion', '?')}`, met: **{eq.get('converged')}** (kinetic 
 (0.1 × critical). Largest overlap {prov.get('max_overlap_fraction', nan):.3f} of the smaller
 radius. Mean nominal porosity of the 20 sub-regions **{p['porosity']:.4f}** (box porosity
 {p['box_porosity']:.4f}). Made in {prov.get('wall_time_s', {}).get('total', nan):.1f} s on
-one core by `{prov.get('command', '')}`; file `{p.get('file', '')}`.
+one core by `{prov.get('command', '')}`; file `{p.get('file', '')}`.{_mechanics_text(prov)}
 
 ![packing]({figs['packing']})
 
