@@ -11,10 +11,22 @@ in full; a connection reset or a timeout (:data:`TIMEOUT_S`) is an outcome of it
 200 whose tensor is not positive (or of the wrong length) is a "wrong answer". A thread
 samples the server's RSS (VmRSS of ``/proc/<pid>/status``) every 0.5 s.
 
+Then two attacks of issue 25 on the same server, each with its verdict:
+
+* **trickle**: ``--trickle-sockets`` sockets send ``GET /healthz`` declaring a body of 10⁸
+  bytes and trickle it a byte a second, as many more connect and say nothing; meanwhile a
+  legitimate client asks ``/healthz`` and a one-item query on a new connection every 0.2 s.
+  Counted: its statuses (503 was the answer for everyone) and how many trickling sockets the
+  server closed after their answer.
+* **big bodies**: ``--big-bodies`` JSON bodies of ``--big-items`` items at once (and one of
+  5 × ``--big-items`` items in one array, under the comma bound), while a warm connection
+  asks ``/healthz`` back to back: the health latencies while they are parsed, against the
+  goal of 100 ms.
+
 Printed: a JSON summary. ``--write``: ``docs/figures/stress_service.png`` and the section
 "stress-service" of ``docs/benchmarks.md``.
 
-    python benchmarks/suite.py stress-service --write     # ~70 s
+    python benchmarks/suite.py stress-service --write     # ~85 s
 """
 from __future__ import annotations
 
@@ -121,16 +133,18 @@ def exchange(sock: socket.socket, request: bytes) -> tuple[int, bytes, bool]:
         if not chunk:
             raise ConnectionResetError("closed before a complete answer")
         data += chunk
-    head, body = data.split(b"\r\n\r\n", 1)
+    head, rest = data.split(b"\r\n\r\n", 1)
     lines = head.split(b"\r\n")
     headers = dict(line.lower().split(b": ", 1) for line in lines[1:])
     size = int(headers.get(b"content-length", b"0"))
+    body = bytearray(rest)  # bytes += would copy a 40 MB answer hundreds of times
     while len(body) < size:
-        chunk = sock.recv(1 << 16)
+        chunk = sock.recv(1 << 20)
         if not chunk:
             raise ConnectionResetError("closed before a complete answer")
         body += chunk
-    return int(lines[0].split()[1]), body[:size], headers.get(b"connection") == b"close"
+    return (int(lines[0].split()[1]), bytes(body[:size]),
+            headers.get(b"connection") == b"close")
 
 
 def physical(kind: int, body: bytes, n: int) -> bool:
@@ -199,7 +213,8 @@ def drain(stream, lines: list) -> None:
 
 
 def run(seconds: float, clients: int, bad_share: float, spawn_s: float = SPAWN_S,
-        pool: int = POOL) -> dict:
+        pool: int = POOL, trickle_sockets: int = 520, big_bodies: int = 4,
+        big_items: int = 1_000_000) -> dict:
     import httpx
 
     from grainheat.services.inference.launch import start_service, stop_service
@@ -238,12 +253,227 @@ def run(seconds: float, clients: int, bad_share: float, spawn_s: float = SPAWN_S
                 p.terminate()
         healthz = httpx.get(url + "/healthz", timeout=5).status_code
         time.sleep(max(0.0, stop_at + 1.0 - time.time()))
+        stop.set()
+        attacks = {"trickle": trickle_attack(port, trickle_sockets),
+                   "big_bodies": big_body_attack(port, big_bodies, big_items)}
     finally:
         stop.set()
         stop_service(proc)
     rows = np.concatenate(parts) if parts else np.zeros((0, 4))
-    return summarize(rows, np.asarray(rss).reshape(-1, 2), seconds, clients, bad_share,
-                     len(parts), healthz, log, time.time() - began)
+    summary = summarize(rows, np.asarray(rss).reshape(-1, 2), seconds, clients, bad_share,
+                        len(parts), healthz, log, time.time() - began)
+    summary["attacks"] = attacks
+    return summary
+
+
+# ---------------------------------------------------------------- the attacks of issue 25
+def get(path: str) -> bytes:
+    return f"GET {path} HTTP/1.1\r\nhost: 127.0.0.1\r\n\r\n".encode()
+
+
+def _fresh(port: int, request: bytes) -> tuple[int, float]:
+    """(status or outcome, seconds) of ``request`` on a new connection."""
+    t0 = time.perf_counter()
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S) as sock:
+            status = exchange(sock, request)[0]
+    except TimeoutError:
+        status = TIMEOUT
+    except OSError:
+        status = RESET
+    return status, time.perf_counter() - t0
+
+
+def _closed(sock: socket.socket) -> bool:
+    """The server has closed ``sock`` (what it sent is read and dropped; never blocks)."""
+    sock.setblocking(False)
+    try:
+        while True:
+            data = sock.recv(1 << 16)
+            if not data:
+                return True
+    except BlockingIOError:
+        return False
+    except OSError:
+        return True
+
+
+def trickle_attack(port: int, sockets: int = 520, seconds: float = 6.0) -> dict:
+    """``sockets`` trickling and ``sockets`` silent connections, and a legitimate client
+    (``/healthz`` and a one-item query on a new connection every 0.2 s) for ``seconds``."""
+    head = (b"GET /healthz HTTP/1.1\r\nhost: 127.0.0.1\r\ncontent-length: 100000000\r\n"
+            b"\r\nx")
+    trickle, silent = [], []
+    for _ in range(sockets):
+        sock = socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S)
+        sock.sendall(head)
+        trickle.append(sock)
+        silent.append(socket.create_connection(("127.0.0.1", port), timeout=TIMEOUT_S))
+    legit: list[tuple[str, int, float]] = []
+    one = json_post(ONE)
+    t_end, next_byte = time.time() + seconds, 0.0
+    try:
+        while time.time() < t_end:
+            if time.time() >= next_byte:  # a byte a second on every trickling socket
+                for sock in trickle:
+                    try:
+                        sock.send(b"x")
+                    except OSError:
+                        pass
+                next_byte = time.time() + 1.0
+            legit.append(("healthz", *_fresh(port, get("/healthz"))))
+            legit.append(("query", *_fresh(port, one)))
+            time.sleep(0.2)
+        closed = sum(_closed(sock) for sock in trickle)
+        silent_closed = sum(_closed(sock) for sock in silent)
+    finally:
+        for sock in trickle + silent:
+            sock.close()
+    statuses = [s for _, s, _ in legit]
+    counts = {label(s): statuses.count(s) for s in sorted(set(statuses))}
+    lat = np.array([t for _, _, t in legit])
+    ok = all(s == 200 for s in statuses)
+    median_ms, max_ms = float(np.median(lat) * 1e3), float(lat.max() * 1e3)
+    result: dict = {"sockets": sockets, "seconds": seconds, "legitimate_requests": len(legit),
+                    "statuses": counts, "latency_ms": {"median": median_ms, "max": max_ms},
+                    "trickling_closed_by_server": int(closed),
+                    "silent_closed_by_server": int(silent_closed)}
+    result["verdict"] = (
+        (f"every one of {len(legit)} legitimate requests answered 200" if ok else
+         f"**legitimate requests got {', '.join(f'{k} × {v}' for k, v in counts.items())}**")
+        + f" (median {median_ms:.1f} ms, max {max_ms:.1f} ms) beside {sockets} trickling and "
+          f"{sockets} silent sockets; the server closed {closed} of the {sockets} trickling "
+          "sockets after answering them" + ("" if closed == sockets else " (**not all**)"))
+    return result
+
+
+def _big_json(items: int, seed: int = 1) -> bytes:
+    rng = np.random.default_rng(seed)
+    eta = ",".join(f"{v:.6f}" for v in rng.uniform(0.12, 0.16, items))
+    f = ",".join(f"{v:.6f}" for v in rng.uniform(-0.02, 0.04, items))
+    return f'{{"porosity": [{eta}], "fabric": [{f}], "conductivity": 100.0}}'.encode()
+
+
+def _send_bodies(port: int, bodies: int, items: int, column: bool, sending, results) -> None:
+    """In a process of its own (so the health poller's process has its GIL to itself):
+    ``bodies`` copies of a batch of ``items`` items at once, or (``column``) one array of
+    5·``items`` items; sets ``sending`` when the body is built and puts (statuses, s)."""
+    if column:
+        request = post(b'{"porosity": [' + b"0.1," * (5 * items - 1) + b'0.1], "fabric": '
+                       b'[0], "conductivity": 100}')
+    else:
+        request = post(_big_json(items))
+    statuses: list[int] = []
+
+    def one():
+        with socket.create_connection(("127.0.0.1", port), timeout=120) as sock:
+            statuses.append(exchange(sock, request)[0])
+
+    threads = [threading.Thread(target=one) for _ in range(bodies)]
+    sending.set()
+    t0 = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    results.put((sorted(statuses), time.perf_counter() - t0))
+
+
+def _health_while(port: int, bodies: int, items: int, column: bool = False
+                  ) -> tuple[list[float], tuple]:
+    """Health latencies (s) on a warm connection, asked back to back while
+    :func:`_send_bodies` runs in another process, and what it reported."""
+    context = multiprocessing.get_context("spawn")
+    sending, results = context.Event(), context.Queue()
+    sender = context.Process(target=_send_bodies, args=(port, bodies, items, column, sending,
+                                                        results))
+    lat: list[float] = []
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+        exchange(sock, get("/healthz"))
+        sender.start()
+        sending.wait(120)
+        report = None
+        while report is None:
+            t0 = time.perf_counter()
+            exchange(sock, get("/healthz"))
+            lat.append(time.perf_counter() - t0)
+            try:
+                report = results.get(timeout=0.002)
+            except queue.Empty:
+                pass
+    sender.join(30)
+    return lat, report
+
+
+def _lag_buckets(port: int) -> dict[float, float]:
+    """The server's ``grainheat_event_loop_lag_seconds`` buckets, {le: count}."""
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+        text = exchange(sock, get("/metrics"))[1].decode()
+    out = {}
+    for line in text.splitlines():
+        if line.startswith("grainheat_event_loop_lag_seconds_bucket"):
+            le = line.split('le="', 1)[1].split('"', 1)[0]
+            out[float("inf") if le == "+Inf" else float(le)] = float(line.rsplit(" ", 1)[1])
+    return out
+
+
+def _loop_lag(before: dict, after: dict) -> dict:
+    """Of the server's loop-lag samples (one per 20 ms) between two readings: how many, how
+    many over 50 and 100 ms, and the bound of the worst (the smallest bucket holding all)."""
+    delta = {le: after.get(le, 0.0) - before.get(le, 0.0) for le in after}
+    total = delta.get(float("inf"), 0.0)
+    worst = min((le for le, n in delta.items() if n >= total), default=float("inf"))
+    return {"samples": int(total), "over_50ms": int(total - delta.get(0.05, 0.0)),
+            "over_100ms": int(total - delta.get(0.1, 0.0)), "worst_below_ms": worst * 1e3}
+
+
+def _health_ms(lat: list[float]) -> dict:
+    ms = np.array(lat) * 1e3
+    return {"checks": int(ms.size), "median": float(np.median(ms)),
+            "p99": float(np.percentile(ms, 99)), "max": float(ms.max())}
+
+
+def big_body_attack(port: int, bodies: int = 4, items: int = 1_000_000,
+                    medium_items: int = 280_000) -> dict:
+    """``bodies`` JSON bodies of ``items`` items at once (parsed in the parser process), as
+    many of ``medium_items`` (just under its 5 MiB, parsed in a thread, the worst case for
+    the GIL), then one array of 5·``items`` items, each beside a health poller (the senders
+    in a process of their own)."""
+    with socket.create_connection(("127.0.0.1", port), timeout=120) as sock:
+        exchange(sock, post(_big_json(items)))  # the parser processes start with it
+    phases = {}
+    for name, n in (("big", items), ("medium", medium_items)):
+        before = _lag_buckets(port)
+        lat, (statuses, wall) = _health_while(port, bodies, n)
+        phases[name] = {"items": n, "body_mb": len(_big_json(n)) / 1e6,
+                        "statuses": statuses, "wall_s": wall, "health_ms": _health_ms(lat),
+                        "loop_lag": _loop_lag(before, _lag_buckets(port))}
+    lat_column, (column_statuses, column_s) = _health_while(port, 1, items, column=True)
+    worst = max(p["health_ms"]["max"] for p in phases.values())
+    late = sum(p["loop_lag"]["over_100ms"] for p in phases.values())
+    result: dict = {"bodies": bodies, **phases, "column": {
+        "items": 5 * items, "status": column_statuses[0], "s": column_s,
+        "health_ms": _health_ms(lat_column)}, "worst_health_ms": worst,
+        "loop_late_over_100ms": late}
+    parts = []
+    for p in phases.values():
+        h, lag = p["health_ms"], p["loop_lag"]
+        parts.append(f"{bodies} bodies of {p['items']} items ({p['body_mb']:.0f} MB each): "
+                     f"/healthz median {h['median']:.1f} ms, p99 {h['p99']:.1f} ms, max "
+                     f"{h['max']:.1f} ms over {h['checks']} checks (the server's event loop "
+                     f"late by over 50 ms in {lag['over_50ms']} and over 100 ms in "
+                     f"{lag['over_100ms']} of {lag['samples']} 20 ms ticks), the batches "
+                     f"{', '.join(str(s) for s in p['statuses'])} in {p['wall_s']:.1f} s")
+    goal = ("the 100 ms goal met: the server's event loop was never 100 ms late"
+            + ("" if worst < 100 else f" (the client's worst, {worst:.0f} ms, includes waiting "
+               "for a core: server, parser, sender and poller share this machine's two)")
+            if late == 0 else f"**the 100 ms goal missed: the server's event loop was over "
+            f"100 ms late in {late} ticks**")
+    result["verdict"] = (
+        "; ".join(parts) + " — " + goal
+        + f"; one array of {5 * items} items refused {column_statuses[0]} in "
+          f"{column_s * 1e3:.0f} ms before any parse")
+    return result
 
 
 def percentiles(latency_s: np.ndarray) -> dict:
@@ -406,6 +636,20 @@ def document(s: dict, regenerate: str) -> str:
                            for q in ("p50_ms", "p95_ms", "p99_ms"))
         lat.append(f"| {name} | {cells} | {p['requests']} |")
     m = s["rss"]
+    attacks = s.get("attacks", {})
+    t, b = attacks.get("trickle"), attacks.get("big_bodies")
+    attack_lines = []
+    if t and b:
+        attack_lines = [
+            "### Attacks (issue 25)", "",
+            "| attack | what the legitimate client got | verdict |", "|---|---|---|",
+            f"| {t['sockets']} sockets trickling a body after their answer + {t['sockets']} "
+            f"silent ones, {t['seconds']:g} s | "
+            + ", ".join(f"{k} × {v}" for k, v in t["statuses"].items())
+            + f" of {t['legitimate_requests']} | {t['verdict']} |",
+            f"| {b['bodies']} JSON bodies of {b['big']['items']} items at once, then of "
+            f"{b['medium']['items']} | /healthz max {b['worst_health_ms']:.1f} ms | "
+            f"{b['verdict']} |", ""]
     return "\n".join([
         f"Regenerate: `{regenerate}` (about {s['wall_time_s']:.0f} s)", "",
         f"The real service (`grainheat serve`, the shipped model) on loopback and {s['clients']} "
@@ -422,15 +666,19 @@ def document(s: dict, regenerate: str) -> str:
         f"Server RSS: {m['start_mib']:.1f} MiB before the load, peak {m['peak_mib']:.1f} MiB, "
         f"{m['end_mib']:.1f} MiB in the last 5 s of load. /healthz after the load: "
         f"{s['healthz_after']}; {s['server_log_errors']} errors in the server's log.", "",
-        f"**Verdict:** {s['verdict']}"])
+        f"**Verdict:** {s['verdict']}", "", *attack_lines])
 
 
 def measure(figures: Path | None = None, seconds: float = 60.0, clients: int = 4,
-            bad_share: float = 0.2, spawn_s: float = SPAWN_S, pool: int = POOL) -> str:
+            bad_share: float = 0.2, spawn_s: float = SPAWN_S, pool: int = POOL,
+            trickle_sockets: int = 520, big_bodies: int = 4,
+            big_items: int = 1_000_000) -> str:
     """``seconds`` of load by ``clients`` processes, ``bad_share`` of them bad inputs; the
     clients start together ``spawn_s`` after they are spawned, each with ``pool`` good
-    requests built before."""
-    s = run(seconds, clients, bad_share, spawn_s, pool)
+    requests built before. Then the attacks: ``trickle_sockets`` trickling and as many
+    silent sockets, and ``big_bodies`` JSON bodies of ``big_items`` items at once."""
+    s = run(seconds, clients, bad_share, spawn_s, pool, trickle_sockets, big_bodies,
+            big_items)
     if figures is not None:
         figure(s, figures / "stress_service.png")
     flags = "".join(f" --{k.replace('_', '-')} {v:g}" for k, v, d in

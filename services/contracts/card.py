@@ -18,8 +18,12 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
+import pydantic_core
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 CARD_VERSION = 2
+MAX_CARD_BYTES = 16 * 1024 * 1024  # a card is a few kB; its probes and hull a few hundred
+HEX64 = "^[0-9a-f]{64}$"
 REQUIRED = ("sha256", "card_sha256", "validity", "metrics", "dataset_sha256", "probes",
             "inputs")
 
@@ -101,13 +105,16 @@ class ValidityRegion:
         if not np.any(outside):
             return p
         a = self.hull
-        b = np.roll(a, -1, axis=0)
-        q = p[outside][:, None, :]
-        edge = (b - a)[None]
-        t = np.clip(np.sum((q - a[None]) * edge, axis=2) / np.sum(edge * edge, axis=2), 0, 1)
-        nearest = a[None] + t[..., None] * edge
-        d = np.sum((nearest - q) ** 2, axis=2)
-        p[outside] = nearest[np.arange(q.shape[0]), np.argmin(d, axis=1)]
+        edge = (np.roll(a, -1, axis=0) - a)[None]
+        rows = np.nonzero(outside)[0]
+        for start in range(0, rows.size, 1 << 15):  # [block, edges, 2] temporaries, not [m, …]
+            block = rows[start:start + (1 << 15)]
+            q = p[block][:, None, :]
+            t = np.clip(np.sum((q - a[None]) * edge, axis=2) / np.sum(edge * edge, axis=2),
+                        0, 1)
+            nearest = a[None] + t[..., None] * edge
+            d = np.sum((nearest - q) ** 2, axis=2)
+            p[block] = nearest[np.arange(block.size), np.argmin(d, axis=1)]
         return p
 
 
@@ -144,24 +151,44 @@ def card_path(model_path: Path) -> Path:
 
 
 def load_card(model_path: Path) -> dict:
-    """Read and check a model's card: refuses a missing, corrupt or mismatched file."""
+    """Read and check a model's card: refuses a missing, corrupt or mismatched file.
+
+    Only the seal is checked here (the digest and the model file's sha256): what serving needs
+    from the card is :func:`check_card`'s. Every refusal is a :class:`ModelFileError`, whatever
+    the file holds (a card nested 10⁵ deep, a digest that is a number, …)."""
     model_path = Path(model_path)
     if not model_path.is_file():
         raise ModelFileError(f"{model_path}: no model file")
     path = card_path(model_path)
     try:
-        card = json.loads(path.read_text())
+        if path.stat().st_size > MAX_CARD_BYTES:
+            raise ModelFileError(f"{path}: {path.stat().st_size} bytes, over the "
+                                 f"{MAX_CARD_BYTES} a card may have")
+        text = path.read_bytes()
     except FileNotFoundError:
         raise ModelFileError(f"{model_path}: no card {path.name} beside it") from None
-    except json.JSONDecodeError as err:
-        raise ModelFileError(f"{path}: not valid JSON ({err})") from None
+    except OSError as err:
+        raise ModelFileError(f"{path}: cannot be read ({err.strerror})") from None
+    try:  # pydantic-core's parser: nesting beyond its recursion limit is an error, not a crash
+        card = pydantic_core.from_json(text)
+    except ValueError as err:
+        what = "nested too deeply" if "recursion limit" in str(err) else "not valid JSON"
+        raise ModelFileError(f"{path}: {what} ({err})") from None
     if not isinstance(card, dict):
         raise ModelFileError(f"{path}: not a model card (a JSON object)")
     for field in REQUIRED:
         if field not in card:
             raise ModelFileError(f"{path}: the card has no '{field}' (card version "
                                  f"{card.get('card_version', 1)}; remake it with grainheat train)")
-    if card_digest(card) != card["card_sha256"]:
+    for field in ("sha256", "card_sha256"):
+        if not isinstance(card[field], str):
+            raise ModelFileError(f"{path}: the card's {field} is not a string (got "
+                                 f"{type(card[field]).__name__})")
+    try:
+        digest = card_digest(card)
+    except (ValueError, TypeError, RecursionError) as err:  # NaN, ±inf, …: not canonical JSON
+        raise ModelFileError(f"{path}: the card cannot be digested ({err})") from None
+    if digest != card["card_sha256"]:
         raise ModelFileError(f"{path}: the card was changed after it was written (its digest "
                              "does not match card_sha256)")
     actual = sha256_file(model_path)
@@ -169,3 +196,60 @@ def load_card(model_path: Path) -> dict:
         raise ModelFileError(f"{model_path}: sha256 {actual[:12]}… does not match its card's "
                              f"{card['sha256'][:12]}…; the file is corrupt or not this card's")
     return card
+
+
+# ------------------------------------------------------------------ what serving reads
+_Point = tuple[float, float]
+
+
+class _Part(BaseModel):
+    model_config = ConfigDict(strict=True, extra="allow", allow_inf_nan=False)
+
+
+class _Inputs(_Part):
+    name: str = Field(min_length=1, max_length=256)
+
+
+class _Validity(_Part):
+    box_min: _Point
+    box_max: _Point
+    hull: list[_Point] = Field(max_length=10_000)
+
+
+class _Tolerance(_Part):
+    rtol: float = Field(ge=0, le=1e-2)
+    atol: float = Field(ge=0, le=1e-2)
+
+
+class _Probes(_Part):
+    points: list[_Point] = Field(max_length=10_000)
+    outputs: list[_Point] = Field(max_length=10_000)
+    tolerance: _Tolerance
+
+
+class ServingCard(_Part):
+    """The fields of a card that serving reads, typed (finite numbers, (η, f) pairs)."""
+
+    sha256: str = Field(pattern=HEX64)
+    card_sha256: str = Field(pattern=HEX64)
+    inputs: _Inputs
+    validity: _Validity
+    probes: _Probes
+
+
+def check_card(card: dict, where: str = "card") -> ServingCard:
+    """The card's serving fields, typed; :class:`ModelFileError` naming the first bad fields
+    (``validity.box_min: Tuple should have at least 2 items …``)."""
+    try:  # JSON mode: strict types as written in the file (arrays for pairs)
+        typed = ServingCard.model_validate_json(json.dumps(card))
+    except ValidationError as err:
+        parts = []
+        for e in err.errors(include_url=False, include_input=False)[:3]:
+            field = ".".join(str(p) for p in e["loc"]) or "(card)"
+            parts.append(f"{field}: {e['msg']}")
+        raise ModelFileError(f"{where}: the card's " + "; ".join(parts)) from None
+    v = typed.validity
+    if not all(lo < hi for lo, hi in zip(v.box_min, v.box_max)):
+        raise ModelFileError(f"{where}: the card's validity.box_min must be below box_max "
+                             f"(got {list(v.box_min)} and {list(v.box_max)})")
+    return typed

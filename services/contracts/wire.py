@@ -21,6 +21,12 @@ Outside = Literal["clamp", "reject", "extrapolate"]
 REQUEST_LAYOUTS = (("porosity", "fabric", "conductivity"),
                    ("porosity", "fabric_xx", "fabric_yy", "fabric_xy", "conductivity"))
 ANSWER_COLUMNS = ("kxx", "kyy", "kxy", "inside")
+# what the service accepts (issue 25): the material k in [K_MIN, K_MAX] W/(m·K), the range of
+# a scene's conductivity (so K = k·K̃ can neither underflow to 0 nor overflow), and fabrics of
+# contact normals, F = ⟨n ⊗ n⟩: positive semidefinite, of trace 1 (to FABRIC_TOLERANCE), so
+# f = Fxx − Fyy ∈ [−1, 1]
+K_MIN, K_MAX = 1e-6, 1e4
+FABRIC_TOLERANCE = 1e-6
 
 
 def encode_binary(tensor: np.ndarray, inside: np.ndarray) -> bytes:

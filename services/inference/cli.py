@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
+import threading
 from pathlib import Path
 
 from pydantic import ValidationError
 
-from grainheat.services.contracts.errors import ParameterError, describe_validation_error
+from grainheat.services.contracts.errors import ParameterError
 
 from .flags import TUNABLE  # plain data: no pydantic-settings at registration
 
@@ -40,6 +42,7 @@ def cmd_serve(args: argparse.Namespace) -> dict:
     # Imported when the command runs: registering it (``grainheat --help``) must not load the
     # web stack, pydantic-settings, onnxruntime, numba or h5py, and without the serve extra
     # the command says what is missing instead of failing at import.
+    hangups = hold_hangups()  # from here a SIGHUP asks for a reload; it no longer kills
     try:
         import uvicorn
 
@@ -57,17 +60,73 @@ def cmd_serve(args: argparse.Namespace) -> dict:
         settings = ServiceSettings.from_env(model_path=choose_model(args.model, args.db),
                                             db_path=args.db, **given)
     except ValidationError as err:
-        raise ParameterError(describe_validation_error(ServiceSettings, err)) from None
-    Surrogate(settings.model_path)  # refuse a bad model before binding the port
+        raise ParameterError(describe_settings_error(err)) from None
+    _open_files(settings.limit_connections)
+    model = Surrogate(settings.model_path)  # refuse a bad model before binding the port
     if settings.access_log:
         handler = logging.StreamHandler()
         access = logging.getLogger("grainheat.access")
         access.addHandler(handler)
         access.setLevel(logging.INFO)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                http=guarded_protocol(settings.header_timeout),
-                timeout_keep_alive=settings.keep_alive_timeout,
-                limit_concurrency=settings.limit_concurrency,
-                timeout_graceful_shutdown=settings.graceful_timeout,
-                log_level="warning", access_log=False)
+    protocol = guarded_protocol(settings.header_timeout, settings.body_timeout,
+                                settings.max_header_bytes, settings.limit_concurrency,
+                                settings.limit_connections)
+    try:
+        uvicorn.run(create_app(settings, model, hangups), host=settings.host,
+                    port=settings.port, http=protocol,
+                    timeout_keep_alive=settings.keep_alive_timeout,
+                    timeout_graceful_shutdown=settings.graceful_timeout,
+                    log_level="warning", access_log=False)
+    except SystemExit as stop:  # uvicorn's way to say it could not start (1 or 3)
+        if stop.code:
+            raise RuntimeError(f"the server could not start on {settings.host}:"
+                               f"{settings.port} (uvicorn's message is above: the port in "
+                               "use, or an address not of this machine?)") from None
+        raise
     return {}
+
+
+def hold_hangups() -> threading.Event:
+    """From now on a SIGHUP sets the returned event instead of ending the process (its default
+    action): one that arrives while ``serve`` loads its model or starts uvicorn becomes one
+    reload once the event loop serves (the app's lifespan takes SIGHUP over then)."""
+    event = threading.Event()
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, lambda *_: event.set())
+    return event
+
+
+SECRET_FIELDS = ("token", "admin_token", "GRAINHEAT_API_TOKEN")
+ENV_NAMES = {"token": "GRAINHEAT_API_TOKEN", "GRAINHEAT_API_TOKEN": "GRAINHEAT_API_TOKEN",
+             "admin_token": "GRAINHEAT_ADMIN_TOKEN", "model_path": "--model", "db_path": "--db"}
+
+
+def describe_settings_error(err: ValidationError) -> str:
+    """One part per bad setting, named by its flag or environment variable; a token's value,
+    and the values of a check across settings (which hold the tokens), are never shown."""
+    parts = []
+    for e in err.errors(include_url=False):
+        top = str(e["loc"][0]) if e["loc"] else ""
+        name = ENV_NAMES.get(top) or ("--" + top.replace("_", "-") if top else "settings")
+        message = e["msg"].removeprefix("Value error, ")
+        shown = "" if not top or top in SECRET_FIELDS else f" (got {e.get('input')!r})"
+        parts.append(f"{name}: {message}{shown}")
+    return "; ".join(parts)
+
+
+def _open_files(connections: int) -> None:
+    """Raise the soft open-file limit to what ``--limit-connections`` needs (with room for
+    the model, the logs and the parser processes' pipes), or refuse the flag."""
+    try:
+        import resource  # noqa: PLC0415 (POSIX only)
+    except ImportError:  # pragma: no cover - not POSIX: nothing to check
+        return
+    need = connections + 128
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft >= need:
+        return
+    if hard != resource.RLIM_INFINITY and hard < need:
+        raise ParameterError(f"--limit-connections: {connections} connections need {need} open "
+                             f"files, above this process's hard limit of {hard} (ulimit -Hn); "
+                             "lower the flag or raise the limit")
+    resource.setrlimit(resource.RLIMIT_NOFILE, (need, hard))

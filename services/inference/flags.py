@@ -17,11 +17,21 @@ TUNABLE: dict[str, tuple[type, Any, str]] = {
                                   "(else 408)"),
     "header_timeout": (float, 10.0, "a connection must send a request's headers within this "
                                     "many seconds"),
+    "max_header_bytes": (int, 64 * 1024, "largest request head (request line and headers), "
+                                         "bytes (else 431 and the connection is closed)"),
     "keep_alive_timeout": (int, 5, "idle keep-alive connections are closed after this many "
                                    "seconds"),
-    "limit_concurrency": (int, 512, "connections and tasks at once; beyond, new requests get "
-                                    "a 503"),
+    "limit_concurrency": (int, 512, "requests being worked on at once (their body received, "
+                                    "their answer not yet sent); beyond, new requests get a "
+                                    "503. Idle, silent and slow-sending connections do not "
+                                    "count"),
+    "limit_connections": (int, 4096, "open connections; beyond, a new one closes the oldest "
+                                     "that has no request being worked on (must exceed "
+                                     "--limit-concurrency)"),
     "graceful_timeout": (int, 10, "on SIGTERM, in-flight requests get this many seconds to "
                                   "finish"),
+    "parse_processes": (int, 1, "processes that parse JSON bodies over 5 MiB (pydantic holds "
+                                "the GIL for a whole parse, which would stall every other "
+                                "request); started with the first such body"),
     "access_log": (bool, False, "one JSON line per request (logger grainheat.access)"),
 }

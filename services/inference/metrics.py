@@ -20,6 +20,8 @@ disable_created_metrics()  # no *_created series: they double the output and say
 ROUTES = ("/v1/conductivity", "/v1/model", "/v1/admin/reload", "/healthz", "/readyz",
           "/metrics", "/docs", "/openapi.json")
 LATENCY_BUCKETS = (0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
+LAG_BUCKETS = (0.001, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 5.0)
+LAG_TICK_S = 0.02  # how often the event loop's lag is sampled, s
 ITEM_BUCKETS = (1, 10, 100, 1_000, 10_000, 100_000, 1_000_000)
 
 
@@ -40,6 +42,15 @@ class Metrics:
                                  "answered with a 4xx, by reason", ["reason"], registry=r)
         self._outside = Counter("grainheat_outside_validity_items", "answered items outside "
                                 "the validity region, by policy", ["policy"], registry=r)
+        self._withheld = Counter("grainheat_withheld_items", "items of conductivity "
+                                 "requests answered 503 because the model answered K̃ ≤ 0 "
+                                 "inside its validity region, which its load-time proof "
+                                 "excludes (a bug or a broken runtime: alert on it)",
+                                 registry=r)
+        self.loop_lag = Histogram("grainheat_event_loop_lag_seconds", "how late a "
+                                  f"{LAG_TICK_S * 1e3:g} ms timer of the event loop fires: "
+                                  "how long every request waited for the loop (or the GIL)",
+                                  registry=r, buckets=LAG_BUCKETS)
         self.swaps = Counter("grainheat_model_swaps", "successful model swaps", registry=r)
         self._model = Gauge("grainheat_model_info", "the serving model (value 1)",
                             ["sha256"], registry=r)
@@ -58,6 +69,9 @@ class Metrics:
 
     def rejected(self, reason: str, items: int) -> None:
         self._rejected.labels(reason).inc(items)
+
+    def withheld(self, items: int) -> None:
+        self._withheld.inc(items)
 
     def outside(self, policy: str, items: int) -> None:
         self._outside.labels(policy).inc(items)

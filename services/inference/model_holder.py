@@ -15,9 +15,10 @@ from .surrogate import Surrogate
 
 
 class ModelHolder:
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, loaded: Surrogate | None = None):
+        """The model of ``path``, or ``loaded`` (that file, already loaded and checked)."""
         self._lock = threading.Lock()
-        self.current: Surrogate = Surrogate(path)
+        self.current: Surrogate = loaded if loaded is not None else Surrogate(path)
         self.swaps = 0
 
     def swap(self, path: Path, card_sha256: str | None = None) -> Surrogate:

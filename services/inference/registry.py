@@ -3,21 +3,36 @@ never migrating or creating anything, as the store's own connection would) and t
 model."""
 from __future__ import annotations
 
-import json
 import sqlite3
 from pathlib import Path
+
+import pydantic_core
 
 from grainheat.db.store import default_db_path
 
 
-def registered_models(db: Path) -> list[dict]:
+def registered_models(db: Path, timeout: float = 5.0) -> list[dict]:
     """Newest first: {"sha256", "file" (absolute: the row's is relative to the database's
-    folder), "card"}. Raises sqlite3.Error if the file is no readable database."""
-    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as conn:
+    folder), "card" (None if the row's card is not JSON, or nests deeper than the parser
+    allows)}. Raises sqlite3.Error if the file is no readable database, or if another
+    program holds it locked for longer than ``timeout`` seconds (a blocking call: run it off
+    the event loop)."""
+    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=timeout)
+    try:
         rows = conn.execute("SELECT sha256, file, card FROM models "
                             "ORDER BY created DESC").fetchall()
-    return [{"sha256": sha, "file": Path(db).parent / file, "card": json.loads(card)}
+    finally:
+        conn.close()
+    return [{"sha256": sha, "file": Path(db).parent / str(file), "card": _card(card)}
             for sha, file, card in rows]
+
+
+def _card(text) -> dict | None:
+    try:
+        card = pydantic_core.from_json(text)
+    except (ValueError, TypeError):
+        return None
+    return card if isinstance(card, dict) else None
 
 
 def default_model_path() -> Path:

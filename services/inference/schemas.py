@@ -26,7 +26,15 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ..contracts.wire import DEFAULT_MODE, MODES, REQUEST_LAYOUTS, Outside
+from ..contracts.wire import (
+    DEFAULT_MODE,
+    FABRIC_TOLERANCE,
+    K_MAX,
+    K_MIN,
+    MODES,
+    REQUEST_LAYOUTS,
+    Outside,
+)
 from .kernels import within
 
 OUTSIDE_DOC = ("what to do with items outside the validity region: clamp (the default: project "
@@ -40,13 +48,16 @@ class ConductivityRequest(BaseModel):
 
     model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
     porosity: list[float] = Field(description="η in (0, 1)")
-    fabric: list[float] | None = Field(None, description="f = Fxx − Fyy (or the three "
-                                                         "fabric_* columns)")
-    fabric_xx: list[float] | None = None
+    fabric: list[float] | None = Field(None, description="f = Fxx − Fyy in [−1, 1] (or the "
+                                                         "three fabric_* columns)")
+    fabric_xx: list[float] | None = Field(None, description="the fabric tensor F of contact "
+                                                            "normals: positive semidefinite, "
+                                                            "Fxx + Fyy = 1")
     fabric_yy: list[float] | None = None
     fabric_xy: list[float] | None = None
-    conductivity: float | list[float] = Field(description="material k, W/(m·K), > 0: one "
-                                                          "for the batch or one per item")
+    conductivity: float | list[float] = Field(description=f"material k, W/(m·K), in "
+                                                          f"[{K_MIN:g}, {K_MAX:g}]: one for "
+                                                          "the batch or one per item")
     outside: Outside = Field("clamp", description=OUTSIDE_DOC)  # DEFAULT_MODE
 
 
@@ -109,14 +120,40 @@ def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: 
     if (fabric is None) == (fabric_tensor is None):
         raise InputError("give either fabric (f) or fabric_xx, fabric_yy, fabric_xy")
     if fabric is not None:
-        fab = _column("fabric", fabric, n)
+        fab = _column("fabric", fabric, n, *_CLOSED_F, _F_RANGE)
     else:
         fab = np.column_stack([_column(name, col, n) for name, col in
                                zip(("fabric_xx", "fabric_yy", "fabric_xy"), fabric_tensor)])
+        _check_fabric_tensor(fab)
     one = np.ndim(conductivity) == 0
     k = _column("conductivity", [conductivity] if one else conductivity, None if one else n,
-                0.0, np.inf, "> 0 W/(m·K)")
+                *_CLOSED_K, _K_RANGE)
     return Batch(eta, fab, k, outside)
+
+
+# closed ranges as the open ones :func:`_column` tests (Python floats: numba's dispatch on a
+# numpy scalar is several µs slower, on every request)
+_CLOSED_F = (float(np.nextafter(-1.0, -np.inf)), float(np.nextafter(1.0, np.inf)))
+_CLOSED_K = (float(np.nextafter(K_MIN, 0.0)), float(np.nextafter(K_MAX, np.inf)))
+_F_RANGE = "in [−1, 1] (f = Fxx − Fyy of a fabric of trace 1)"
+_K_RANGE = f"in [{K_MIN:g}, {K_MAX:g}] W/(m·K)"
+
+
+def _check_fabric_tensor(fab: np.ndarray) -> None:
+    """F = (Fxx, Fyy, Fxy) rows must be fabrics of contact normals: trace 1 and positive
+    semidefinite, to :data:`FABRIC_TOLERANCE` (a negative-definite or absurd tensor would
+    otherwise be read through its deviator alone and answered as if it were one)."""
+    trace = fab[:, 0] + fab[:, 1]
+    det = fab[:, 0] * fab[:, 1] - fab[:, 2] * fab[:, 2]
+    bad = np.nonzero(~(np.abs(trace - 1.0) <= FABRIC_TOLERANCE))[0]
+    if bad.size:
+        raise InputError(f"fabric_xx + fabric_yy: must be 1 (a fabric of contact normals, "
+                         f"to {FABRIC_TOLERANCE:g}); not at items {bad[:20].tolist()}")
+    bad = np.nonzero(~((fab[:, 0] >= -FABRIC_TOLERANCE) & (fab[:, 1] >= -FABRIC_TOLERANCE)
+                       & (det >= -FABRIC_TOLERANCE)))[0]
+    if bad.size:
+        raise InputError(f"fabric: must be positive semidefinite (fabric_xx, fabric_yy ≥ 0, "
+                         f"fabric_xx·fabric_yy ≥ fabric_xy²); not at items {bad[:20].tolist()}")
 
 
 def most_commas(max_items: int) -> int:
@@ -126,7 +163,7 @@ def most_commas(max_items: int) -> int:
     return 5 * max_items + 5
 
 
-def parse_json(body: bytes, max_items: int) -> Batch:
+def parse_json(body: bytes | bytearray, max_items: int) -> Batch:
     """Parse and check a JSON body (the route has already held it to
     :func:`most_commas`)."""
     try:

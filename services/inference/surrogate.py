@@ -13,20 +13,28 @@ map from microstructure to K (docs/method.md §0, §4). Torch-free.
 
 No policy returns a tensor that is not symmetric positive definite: the principal values
 K̃1, K̃2 must be > 0. A model is refused at load (:class:`ModelFileError`, the holder keeps
-the old one) unless its card is intact, its input name is the card's, its validity region
-is a proper polygon, it reproduces the card's probe answers, and it is positive on a grid
-over the whole region (so ``clamp`` can only give positive answers).
+the old one; no other exception leaves the constructor, whatever the files hold) unless its
+card is intact and typed (:func:`..contracts.card.check_card`), its input is the card's and
+a free batch of (η, f) pairs, its validity region is a proper polygon, it reproduces the
+card's probe answers, and :func:`.network.prove_positive` shows every output above a float32
+margin over the whole region (a bound per cell, so a narrow negative pocket between sample
+points is found). So ``clamp`` and ``extrapolate`` inside can only give positive answers; if
+the network answers K̃ ≤ 0 there all the same, :class:`UnprovenAnswerError` withholds it.
 """
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
 
-from ..contracts.card import ModelFileError, ValidityRegion, load_card
+from ..contracts.card import ModelFileError, ValidityRegion, card_path, check_card, load_card
 from ..contracts.wire import DEFAULT_MODE, MODES
 from .kernels import pack_inputs, scale_diagonal
+from .network import NetworkError, Proof, prove_positive, read_chain
+
+log = logging.getLogger(__name__)
 
 
 class OutsideValidityError(ValueError):
@@ -48,6 +56,19 @@ class NonPhysicalError(ValueError):
                          "ask for outside=clamp or reject")
 
 
+class UnprovenAnswerError(RuntimeError):
+    """The network answered K̃ ≤ 0 (or NaN) at items inside its region, or clamped onto it,
+    where the load-time proof says it cannot: the answer is withheld (the service answers
+    503 naming the items, counts them and reports the model degraded on /readyz)."""
+
+    def __init__(self, items: np.ndarray, sha256: str):
+        self.items = items
+        super().__init__(f"the served model ({sha256[:12]}…) answered a principal K̃ ≤ 0 at "
+                         f"{items.size} items inside its validity region (or clamped onto it), "
+                         f"which its load-time proof excludes: {_shown(items)}; the answer is "
+                         "withheld and the operator alerted")
+
+
 def _shown(items: np.ndarray) -> str:
     more = f" (and {items.size - 20} more)" if items.size > 20 else ""
     return f"{items[:20].tolist()}{more}"
@@ -58,7 +79,19 @@ class Surrogate:
 
     def __init__(self, path: Path, threads: int = 1):
         self.path = Path(path)
+        self.faults = 0  # answers withheld because the network left the physical range inside
+        try:
+            self._load(threads)
+        except ModelFileError:
+            raise
+        except Exception as err:  # whatever a file can provoke is a refusal, never a crash
+            log.error("%s: unexpected error while loading; refused", self.path, exc_info=True)
+            raise ModelFileError(f"{self.path}: cannot be loaded ({type(err).__name__}: "
+                                 f"{err})") from None
+
+    def _load(self, threads: int) -> None:
         self.card = load_card(self.path)
+        typed = check_card(self.card, str(card_path(self.path)))
         self.region = ValidityRegion.from_card(self.card)
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads
@@ -68,14 +101,10 @@ class Surrogate:
                                                 providers=["CPUExecutionProvider"])
         except Exception as err:  # onnxruntime raises its own types for a bad graph
             raise ModelFileError(f"{self.path}: onnxruntime cannot load it ({err})") from None
-        self.input = self.card["inputs"].get("name") if isinstance(self.card["inputs"],
-                                                                   dict) else None
-        names = [i.name for i in self.session.get_inputs()]
-        if self.input not in names:
-            raise ModelFileError(f"{self.path}: the card's input name {self.input!r} is not "
-                                 f"the model's ({names})")
+        self.input = typed.inputs.name
+        self._check_signature()
         self._check_probes()
-        self._check_positive_over_region()
+        self.proof = self._prove_positive_over_region()
         self._normal, self._offset = self.region.half_planes()
         points = np.asarray(self.card["probes"]["points"], dtype=np.float64)
         self.conductivity(points[:, 0], points[:, 1], 1.0, "extrapolate")  # compile the kernels
@@ -145,19 +174,16 @@ class Surrogate:
             bad = np.nonzero(~np.all(kt > 0, axis=1))[0]
             if mode == "extrapolate" and not np.any(inside[bad]):
                 raise NonPhysicalError(bad)
-            raise RuntimeError(f"the model answers K̃ ≤ 0 inside its region at {_shown(bad)}; "
-                               "it passed its load checks, so this is a bug")
+            self.faults += 1
+            raise UnprovenAnswerError(bad, self.sha256)
         return out.T, inside
 
     # ------------------------------------------------------------------ load checks
     def _check_probes(self) -> None:
-        probes = self.card["probes"]
-        try:
-            points = np.asarray(probes["points"], dtype=np.float64)
-            expected = np.asarray(probes["outputs"], dtype=np.float64)
-            rtol, atol = float(probes["tolerance"]["rtol"]), float(probes["tolerance"]["atol"])
-        except (KeyError, TypeError, ValueError):
-            raise ModelFileError(f"{self.path}: the card's probes are malformed") from None
+        probes = self.card["probes"]  # typed by check_card: (η, f) pairs, finite tolerances
+        points = np.asarray(probes["points"], dtype=np.float64).reshape(-1, 2)
+        expected = np.asarray(probes["outputs"], dtype=np.float64).reshape(-1, 2)
+        rtol, atol = float(probes["tolerance"]["rtol"]), float(probes["tolerance"]["atol"])
         if points.ndim != 2 or points.shape[1] != 2 or expected.shape != points.shape \
                 or points.shape[0] < 3:
             raise ModelFileError(f"{self.path}: the card's probes need ≥ 3 (η, f) points and "
@@ -176,17 +202,59 @@ class Surrogate:
         if not got.min() > 0:
             raise ModelFileError(f"{self.path}: the model answers K̃ ≤ 0 at its own probes")
 
-    def _check_positive_over_region(self, per_axis: int = 41) -> None:
-        lo, hi = self.region.box_min, self.region.box_max
-        grid = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], per_axis),
-                                    np.linspace(lo[1], hi[1], per_axis)), -1).reshape(-1, 2)
-        a = self.region.hull
-        edges = (a[:, None] + np.linspace(0, 1, 9)[None, :, None]
-                 * (np.roll(a, -1, axis=0) - a)[:, None]).reshape(-1, 2)
-        points = np.vstack([grid[self.region.contains(grid)], edges])
-        if not self._run(points.astype(np.float32)).min() > 0:
-            raise ModelFileError(f"{self.path}: the model answers K̃ ≤ 0 inside its validity "
-                                 "region; refused")
+    def _check_signature(self) -> None:
+        """One float input [batch, 2] named as the card says, one output [batch, 2]; the
+        batch dimension must be free (a fixed one fails on every other batch size)."""
+        inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
+        names = [i.name for i in inputs]
+        if self.input not in names:
+            raise ModelFileError(f"{self.path}: the card's input name {self.input!r} is not "
+                                 f"the model's ({names})")
+        if len(inputs) != 1 or len(outputs) < 1:
+            raise ModelFileError(f"{self.path}: the model has inputs {names} and "
+                                 f"{len(outputs)} outputs; one input and one output expected")
+        for what, arg in (("input", inputs[0]), ("output", outputs[0])):
+            shape = list(arg.shape or [])
+            features = shape[1] if len(shape) == 2 else None
+            if arg.type != "tensor(float)" or len(shape) != 2 or (
+                    isinstance(features, int) and features != 2):
+                raise ModelFileError(f"{self.path}: the model's {what} {arg.name!r} is "
+                                     f"{arg.type} {shape}; a float tensor [batch, 2] expected")
+            if isinstance(shape[0], int):
+                raise ModelFileError(f"{self.path}: the model's {what} {arg.name!r} has a "
+                                     f"fixed batch size of {shape[0]}; it must be a free "
+                                     "dimension (export with a dynamic batch)")
+
+    def _prove_positive_over_region(self) -> Proof:
+        """The network read from the file (:mod:`.network`), checked against onnxruntime on
+        a grid over the region, and proven positive over the whole region: a lower bound per
+        cell, not point samples."""
+        try:
+            chain = read_chain(self.path, self.input)
+        except NetworkError as err:
+            raise ModelFileError(f"{self.path}: the load check cannot bound this network: "
+                                 f"{err}") from None
+        if chain.inputs != 2 or chain.outputs != 2:
+            raise ModelFileError(f"{self.path}: the network maps {chain.inputs} inputs to "
+                                 f"{chain.outputs} outputs; (η, f) → (K̃xx, K̃yy) expected")
+        hull = self.region.hull
+        lo, hi = hull.min(axis=0), hull.max(axis=0)
+        grid = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 41),
+                                    np.linspace(lo[1], hi[1], 41)), -1).reshape(-1, 2)
+        edges = (hull[:, None] + np.linspace(0, 1, 9)[None, :, None]
+                 * (np.roll(hull, -1, axis=0) - hull)[:, None]).reshape(-1, 2)
+        points = np.vstack([grid[self.region.contains(grid)], edges]).astype(np.float32)
+        ours, theirs = chain(points.astype(np.float64)), self._run(points)
+        worst = float(np.max(np.abs(ours - theirs)))
+        if not worst <= 1e-4 * float(chain.scale().max()):
+            raise ModelFileError(f"{self.path}: the network as read from the file differs "
+                                 f"from onnxruntime's by {worst:.3g}; refused (the load check "
+                                 "bounds what it reads)")
+        normal, offset = self.region.half_planes(0.0)
+        try:
+            return prove_positive(chain, normal, offset, lo, hi)
+        except NetworkError as err:
+            raise ModelFileError(f"{self.path}: refused: {err}") from None
 
 
 def principal_frame(fabric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -11,6 +11,9 @@ import re
 import shutil
 import signal
 import sqlite3
+import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -24,7 +27,7 @@ from grainheat.services.inference.registry import default_model_path
 from grainheat.services.inference.surrogate import Surrogate
 
 from .conftest import running_server
-from .helpers import GOOD
+from .helpers import GOOD, copy_model, fixed_batch_model, pocket_model, reseal
 
 # 1. SIGHUP -----------------------------------------------------------------------------------
 
@@ -225,3 +228,206 @@ def test_reload_refuses_bad_models_and_keeps_the_old_one(tmp_path):
                        headers={"content-type": "application/json"})
         assert r.status_code == 200 and r.json()["model_sha256"] == sha
 
+
+
+# 4. a bad card or model never ends reloading, nor start-up in an internal error (issue 25) ----
+
+def _deep_card(model: Path) -> None:
+    """The card nested 10⁵ deep (json.loads raised RecursionError)."""
+    card_path(model).write_text('{"metrics": ' + "[" * 100_000 + "]" * 100_000 + "}")
+
+
+BAD_MODELS = {  # name: (how to make it from a copy of the shipped model, what the refusal says)
+    "nested-1e5": (_deep_card, "nested too deeply"),
+    "box_min-one-value": (lambda m: reseal(m, _set(["validity", "box_min"], [0.1])),
+                          "validity.box_min"),
+    "sha256-a-number": (lambda m: reseal(m, _set(["sha256"], 123)), "sha256 is not a string"),
+    "box_max-a-string": (lambda m: reseal(m, _set(["validity", "box_max"], [0.2, "wide"])),
+                         "validity.box_max.1"),
+    "fixed-batch": (lambda m: fixed_batch_model(m.parent), "fixed batch size of 1"),
+}
+
+
+def _bad_model(folder: Path, name: str) -> Path:
+    model = copy_model(folder)
+    make, _ = BAD_MODELS[name]
+    made = make(model)
+    return made if isinstance(made, Path) else model
+
+
+@pytest.mark.parametrize("name", list(BAD_MODELS))
+def test_each_bad_card_is_a_refusal_that_names_the_field(tmp_path, name):
+    """Each of these raised RecursionError, IndexError, TypeError, numpy's or onnxruntime's
+    own error out of the loader; now each is a ModelFileError naming what is wrong."""
+    model = _bad_model(tmp_path, name)
+    with pytest.raises(ModelFileError, match=re.escape(BAD_MODELS[name][1])):
+        Surrogate(model)
+
+
+def _serve_once(model: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "serve", "--model",
+                           str(model), "--port", "1"], capture_output=True, text=True,
+                          timeout=120, env={k: v for k, v in os.environ.items()
+                                            if k != "GRAINHEAT_API_TOKEN"})
+
+
+@pytest.mark.parametrize("name", ["nested-1e5", "sha256-a-number", "fixed-batch"])
+def test_serve_refuses_a_bad_model_at_start_with_exit_2(tmp_path, name):
+    """``serve`` ended in ``internal error``; now exit 2, the problem named, no traceback."""
+    out = _serve_once(_bad_model(tmp_path, name))
+    assert out.returncode == 2, out.stderr[-2000:]
+    assert "grainheat: error:" in out.stderr and BAD_MODELS[name][1] in out.stderr
+    assert "internal error" not in out.stderr and "Traceback" not in out.stderr
+
+
+def test_sighup_and_the_admin_route_survive_every_bad_model(tmp_path):
+    """The configured file replaced by each bad model in turn: a SIGHUP logs the refusal
+    (the reloader task used to end, silently, and never serve a SIGHUP again) and the admin
+    route answers a JSON 409 (it was a plain-text 500); the old model serves on. Then the good
+    file back and one more SIGHUP: it is reloaded."""
+    model = copy_model(tmp_path / "served")
+    good = {p.name: p.read_bytes() for p in (model, card_path(model))}
+    proc, url = start_service(model)
+    try:
+        fd = proc.stderr.fileno()
+        os.set_blocking(fd, False)
+        seen = [""]
+
+        def wait_for_log(text: str, count: int) -> None:
+            deadline = time.time() + 20
+            while seen[0].count(text) < count:
+                assert time.time() < deadline, f"no {count}× {text!r} in: {seen[0][-3000:]}"
+                assert proc.poll() is None, f"the server died: {seen[0][-3000:]}"
+                try:
+                    seen[0] += os.read(fd, 1 << 16).decode(errors="replace")
+                except BlockingIOError:
+                    time.sleep(0.05)
+
+        sha = httpx.get(url + "/readyz").json()["model_sha256"]
+        for i, name in enumerate(BAD_MODELS, start=1):
+            _bad_model(tmp_path / "served", name)
+            proc.send_signal(signal.SIGHUP)
+            wait_for_log("SIGHUP: model refused", i)
+            r = httpx.post(url + "/v1/admin/reload", timeout=30)
+            assert r.status_code == 409, (name, r.text[:300])
+            assert r.headers["content-type"] == "application/json"
+            assert BAD_MODELS[name][1] in r.json()["detail"]
+            assert httpx.get(url + "/readyz").json()["model_sha256"] == sha
+        for name, data in good.items():
+            (tmp_path / "served" / name).write_bytes(data)
+        proc.send_signal(signal.SIGHUP)
+        wait_for_log("SIGHUP: model reloaded", 1)
+        assert "Traceback" not in seen[0]
+        r = httpx.post(url + "/v1/conductivity", content=GOOD,
+                       headers={"content-type": "application/json"})
+        assert r.status_code == 200 and r.json()["model_sha256"] == sha
+    finally:
+        stop_service(proc)
+
+
+# 5. a negative pocket between the sampled points (issue 25, case 3) --------------------------
+
+def test_a_negative_pocket_inside_the_region_is_found_at_load(tmp_path):
+    """A network negative on a band of η 2·10⁻⁵ wide through its region, between every point
+    the old check sampled (its 41 × 41 grid and edge points, where it equals the shipped
+    network): queries there were 500s under every policy and /readyz said ready. The load
+    check now bounds the network over cells that cover the region, so it finds the pocket:
+    the model is refused, naming a point in it, at load, at start-up and at reload."""
+    model, witness = pocket_model(tmp_path / "pocket")
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    assert session.run(None, {"porosity_fabric": witness[None].astype(np.float32)})[0].max() < 0
+    with pytest.raises(ModelFileError, match=r"answers K̃ = \(-.* inside its validity region"):
+        Surrogate(model)
+    out = _serve_once(model)
+    assert out.returncode == 2 and "inside its validity region" in out.stderr
+    served = copy_model(tmp_path / "served")
+    with running_server(model=served) as url:
+        for name in ("surrogate.onnx", "surrogate.card.json"):
+            shutil.copy(model.parent / name, served.parent / name)
+        r = httpx.post(url + "/v1/admin/reload")
+        assert r.status_code == 409 and "inside its validity region" in r.json()["detail"]
+        eta, f = witness
+        for outside in ("clamp", "reject", "extrapolate"):
+            r = httpx.post(url + "/v1/conductivity", json={
+                "porosity": [eta], "fabric": [f], "conductivity": 100.0, "outside": outside})
+            assert r.status_code == 200 and r.json()["kxx"][0] > 0
+
+
+def test_an_answer_the_proof_excludes_is_withheld_with_a_503(tmp_path):
+    """Should the network still answer K̃ ≤ 0 inside its region (a bug in the proof, a broken
+    runtime; here: a loaded model's session swapped for the pocket network behind the load
+    check's back), the hot path does not 500: a 503 that names the items, the withheld items
+    counted in /metrics, and /readyz 503 ``degraded`` until another model is swapped in."""
+    import asyncio
+
+    import onnxruntime as ort
+
+    from grainheat.services.inference.app import create_app
+    from grainheat.services.inference.model_holder import ModelHolder
+    from grainheat.services.inference.settings import ServiceSettings
+
+    model, witness = pocket_model(tmp_path / "pocket")
+    surrogate = Surrogate(default_model_path())
+    surrogate.session = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    app = create_app(ServiceSettings(model_path=default_model_path()))
+    app.holder = ModelHolder(default_model_path(), surrogate)
+
+    async def calls():
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url="http://127.0.0.1") as c:
+            bad = await c.post("/v1/conductivity", json={
+                "porosity": [0.14, witness[0]], "fabric": [0.0, witness[1]],
+                "conductivity": 100.0})
+            good = await c.post("/v1/conductivity", content=GOOD,
+                                headers={"content-type": "application/json"})
+            return bad, good, await c.get("/readyz"), await c.get("/metrics")
+
+    bad, good, ready, metrics = asyncio.run(calls())
+    assert bad.status_code == 503 and "withheld" in bad.json()["detail"]
+    assert "[1]" in bad.json()["detail"]
+    assert good.status_code == 200
+    assert ready.status_code == 503 and ready.json()["status"] == "degraded"
+    assert "grainheat_withheld_items_total 1.0" in metrics.text
+
+
+# 6. a locked registry does not stall the event loop (issue 25, case 5) ------------------------
+
+def test_a_locked_registry_holds_only_the_reload_not_the_server(tmp_path):
+    """Another program holds the registry locked: a reload by sha256 answers 409 (locked)
+    after its wait, and /healthz, asked after the reload was sent, is answered before it
+    (the lookup blocked the event loop for everyone for 5 s)."""
+    model = copy_model(tmp_path / "served")
+    registry = tmp_path / "registry.sqlite"
+    card = json.loads(card_path(model).read_text())
+    with sqlite3.connect(registry) as conn:
+        conn.execute("CREATE TABLE models (sha256 TEXT PRIMARY KEY, file TEXT, "
+                     "dataset_hash TEXT, card TEXT, created REAL)")
+        conn.execute("INSERT INTO models VALUES (?, ?, ?, ?, ?)",
+                     (card["sha256"], "served/surrogate.onnx", "x", json.dumps(card), 0.0))
+    with running_server("--db", str(registry), model=model) as url:
+        assert httpx.post(url + "/v1/admin/reload", json={"sha256": card["sha256"]}
+                          ).status_code == 200
+        holder = sqlite3.connect(registry, isolation_level=None)
+        holder.execute("BEGIN EXCLUSIVE")
+        try:
+            order, answers = [], {}
+
+            def reload():
+                answers["reload"] = httpx.post(url + "/v1/admin/reload", timeout=30,
+                                               json={"sha256": card["sha256"]})
+                order.append("reload")
+
+            thread = threading.Thread(target=reload)
+            thread.start()
+            time.sleep(0.3)  # the reload is waiting on the lock by now
+            assert httpx.get(url + "/healthz", timeout=30).status_code == 200
+            order.append("health")
+            thread.join(30)
+        finally:
+            holder.rollback()
+            holder.close()
+        assert order == ["health", "reload"]
+        assert answers["reload"].status_code == 409
+        assert "locked" in answers["reload"].json()["detail"]

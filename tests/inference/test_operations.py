@@ -6,8 +6,11 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import httpx
 import pytest
@@ -17,7 +20,7 @@ from grainheat.services.inference.launch import start_service, stop_service
 from grainheat.services.inference.registry import default_model_path
 from grainheat.services.inference.settings import ServiceSettings
 
-from .conftest import running_server
+from .conftest import free_port, running_server
 from .helpers import GOOD
 
 # 1. tokens: admin apart from query -----------------------------------------------------------
@@ -80,6 +83,7 @@ def test_metrics_count_what_happened():
     assert _metric(text, "grainheat_model_swaps_total") == 1
     assert _metric(text, "grainheat_model_info", sha256=sha) == 1
     assert _metric(text, "grainheat_request_seconds_count", route="/v1/conductivity") == 4
+    assert _metric(text, "grainheat_event_loop_lag_seconds_count") > 0  # sampled every 20 ms
 
 
 def test_docs_reference_nothing_outside(server):
@@ -134,3 +138,104 @@ def test_every_tunable_setting_is_a_serve_flag_with_the_models_default():
                          capture_output=True, text=True, timeout=60)
     for name in TUNABLE:
         assert "--" + name.replace("_", "-") in out.stdout
+
+
+# 3. tokens, settings and start-up (issue 25, case 6) ------------------------------------------
+
+def _serve(env_extra: dict, *args: str) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("GRAINHEAT_API_TOKEN", "GRAINHEAT_ADMIN_TOKEN", "TOKEN")}
+    return subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "serve", "--port",
+                           "1", *args], capture_output=True, text=True, timeout=60,
+                          env={**env, **env_extra})
+
+
+@pytest.mark.parametrize("token", ["tökén-ünïcode", "trailing-space ", " leading", "a b",
+                                   "tab\there"])
+def test_a_token_no_header_can_carry_is_refused_at_start(token):
+    """A non-ASCII token worked on /v1/conductivity only (the hot route compares UTF-8,
+    FastAPI Latin-1) and one with a space at an end could never match (uvicorn strips it from
+    the header); both are exit 2 now, naming the variable and not showing the token."""
+    out = _serve({"GRAINHEAT_API_TOKEN": token})
+    assert out.returncode == 2, out.stderr[-2000:]
+    assert "GRAINHEAT_API_TOKEN" in out.stderr and token.strip() not in out.stderr
+
+
+def test_equal_tokens_are_refused_without_printing_them():
+    out = _serve({"GRAINHEAT_API_TOKEN": "twin-secret-42", "GRAINHEAT_ADMIN_TOKEN":
+                  "twin-secret-42"})
+    assert out.returncode == 2 and "must differ" in out.stderr
+    assert "twin-secret-42" not in out.stderr
+
+
+def test_a_variable_named_plainly_token_is_not_the_api_token():
+    """``TOKEN`` (or ``token``) in the environment became the API token; only
+    GRAINHEAT_API_TOKEN is read now."""
+    with running_server(env={"TOKEN": "not-mine", "token": "nor-this"}) as url:
+        assert httpx.get(url + "/v1/model").status_code == 200
+        assert httpx.post(url + "/v1/conductivity", content=GOOD,
+                          headers={"content-type": "application/json"}).status_code == 200
+
+
+def test_the_tokenless_admin_route_answers_only_local_clients(server):
+    """A server without tokens (loopback only) accepted a reload POSTed as text/plain from
+    any Origin and for any Host: a web page could reach it (DNS rebinding, a cross-site
+    form). Such requests are refused now; a local client's reload works."""
+    reload = server + "/v1/admin/reload"
+    assert httpx.post(reload, content=b"{}", headers={"content-type": "text/plain"}
+                      ).status_code == 415
+    r = httpx.post(reload, headers={"origin": "http://evil.example"})
+    assert r.status_code == 403 and "Origin" in r.json()["detail"]
+    r = httpx.post(reload, headers={"host": "evil.example:8000"})
+    assert r.status_code == 403 and "DNS rebinding" in r.json()["detail"]
+    assert httpx.post(reload, headers={"host": "localhost:8000"}).status_code == 200
+    assert httpx.post(reload, json={}).status_code == 200
+
+
+def _maps(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return ""
+
+
+def test_sighup_during_start_up_is_a_reload_not_the_end():
+    """A SIGHUP while ``serve`` loads its model (onnxruntime's library is mapped, the port
+    not yet bound) ended the process; now it is one reload once the server serves."""
+    if not Path("/proc/self/maps").exists():
+        pytest.skip("needs Linux /proc")
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "GRAINHEAT_API_TOKEN"}
+    proc = subprocess.Popen([sys.executable, "-m", "grainheat.clients.cli", "serve", "--port",
+                             str(port), "--model", str(default_model_path())], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while "onnxruntime" not in _maps(proc.pid):
+            assert proc.poll() is None and time.time() < deadline, proc.stderr.read()[-2000:]
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGHUP)
+        url = f"http://127.0.0.1:{port}"
+        while True:
+            assert proc.poll() is None, f"SIGHUP ended serve: rc {proc.returncode}"
+            assert time.time() < deadline
+            try:
+                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.05)
+        while httpx.get(url + "/readyz", timeout=5).json()["swaps"] < 1:  # the folded reload
+            assert time.time() < deadline
+            time.sleep(0.05)
+        assert proc.poll() is None
+    finally:
+        stop_service(proc)
+
+
+def test_a_port_in_use_is_exit_1_with_a_clear_message(server):
+    """uvicorn's own exit (3) became ``grainheat: failed: …``, exit 1, never a traceback."""
+    port = server.rsplit(":", 1)[1]
+    out = _serve({}, "--port", port)
+    assert out.returncode == 1, out.stderr[-2000:]
+    assert "grainheat: failed: the server could not start" in out.stderr
+    assert "internal error" not in out.stderr and "Traceback" not in out.stderr

@@ -15,6 +15,7 @@ from grainheat.services.inference.registry import default_model_path
 from grainheat.services.inference.surrogate import Surrogate
 
 from .conftest import free_port, running_server
+from .helpers import GOOD, post_binary
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +80,7 @@ def test_rotating_the_fabric_rotates_k(server, theta):
                                                                       "should be a finite"),
     ('{"porosity": [0.1], "fabric": [Infinity], "conductivity": 100}', 422, "fabric.0"),
     ('{"porosity": [1.2], "fabric": [0], "conductivity": 100}', 422, "(0, 1)"),
-    ('{"porosity": [0.1], "fabric": [0], "conductivity": -1}', 422, "> 0"),
+    ('{"porosity": [0.1], "fabric": [0], "conductivity": -1}', 422, "[1e-06, 10000]"),
     ('{"porosity": [0.1, 0.2], "fabric": [0], "conductivity": 100}', 422, "1 values"),
     ('{"porosity": [], "fabric": [], "conductivity": 100}', 422, "empty"),
     ('{"porosity": [0.1], "conductivity": 100}', 422, "either fabric"),
@@ -289,3 +290,75 @@ def test_schemathesis_finds_no_server_error(server, tmp_path):
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stdout[-3000:]
     assert "passed" in out.stdout
+
+
+# the probe's minor findings (issue 25, case 6) ------------------------------------------------
+
+@pytest.mark.parametrize("k", [5e-324, 1e-300, 1e300])
+def test_k_out_of_range_is_a_422_not_a_zero_tensor(server, k):
+    """k = 5e-324 was answered K = 0 (k·K̃ underflows: not positive definite); k is now held
+    to [1e-6, 1e4] W/(m·K), a scene's range, in JSON and binary."""
+    r = httpx.post(server + "/v1/conductivity", json={"porosity": [0.13], "fabric": [0.0],
+                                                      "conductivity": k})
+    assert r.status_code == 422 and "conductivity: must be in [1e-06, 10000]" in r.json()[
+        "detail"]
+    r = post_binary(server, {"porosity": [0.13], "fabric": [0.0]}, k)
+    assert r.status_code == 422 and "conductivity" in r.json()["detail"]
+    r = httpx.post(server + "/v1/conductivity", json={"porosity": [0.13], "fabric": [0.0],
+                                                      "conductivity": 1e-6})
+    assert r.status_code == 200 and r.json()["kxx"][0] > 0
+
+
+@pytest.mark.parametrize("fabric, expect", [
+    ((-0.5, -0.5, 0.0), "must be 1"),  # negative definite, answered isotropic and inside
+    ((5.0, -4.0, 0.0), "positive semidefinite"),  # trace 1, absurd
+    ((0.9, 0.1, 0.4), "positive semidefinite"),  # trace 1, det < 0
+    ((0.6, 0.6, 0.0), "must be 1"),  # not normalized
+])
+def test_a_fabric_that_is_no_fabric_is_a_422(server, fabric, expect):
+    fxx, fyy, fxy = fabric
+    r = httpx.post(server + "/v1/conductivity", json={
+        "porosity": [0.13, 0.13], "fabric_xx": [0.5, fxx], "fabric_yy": [0.5, fyy],
+        "fabric_xy": [0.0, fxy], "conductivity": 100.0})
+    assert r.status_code == 422 and expect in r.json()["detail"]
+    assert "items [1]" in r.json()["detail"]
+    r = post_binary(server, {"porosity": [0.13], "fabric_xx": [fxx], "fabric_yy": [fyy],
+                             "fabric_xy": [fxy]}, 100.0)
+    assert r.status_code == 422 and expect in r.json()["detail"]
+
+
+def test_a_scalar_fabric_beyond_one_is_a_422(server):
+    r = httpx.post(server + "/v1/conductivity", json={"porosity": [0.13], "fabric": [1.5],
+                                                      "conductivity": 100.0})
+    assert r.status_code == 422 and "fabric: must be in [−1, 1]" in r.json()["detail"]
+
+
+@pytest.mark.parametrize("kind", ["APPLICATION/JSON", "Application/Json; charset=utf-8"])
+def test_media_types_are_case_insensitive(server, kind):
+    r = httpx.post(server + "/v1/conductivity", content=GOOD, headers={"content-type": kind})
+    assert r.status_code == 200 and r.json()["inside"] == [True]
+    n = 2
+    body = np.array([0.13, 0.14, 0.0, 0.01, 100.0]).astype("<f8").tobytes()
+    r = httpx.post(server + "/v1/conductivity", content=body, headers={
+        "content-type": BINARY.upper(), "x-grainheat-items": str(n),
+        "x-grainheat-columns": "porosity,fabric,conductivity"})
+    assert r.status_code == 200 and len(r.content) == 25 * n
+
+
+def test_two_authorization_headers_are_a_400_on_every_route():
+    """The hot route read the last of two Authorization headers and FastAPI the first, so
+    one request could be authorized by one and refused by the other; now two are a 400."""
+    env = {"GRAINHEAT_API_TOKEN": "query-token", "GRAINHEAT_ADMIN_TOKEN": "admin-token"}
+    twice = [("authorization", "Bearer query-token"), ("authorization", "Bearer wrong")]
+    with running_server(env=env) as url, httpx.Client(base_url=url, timeout=10) as client:
+        for order in (twice, twice[::-1]):
+            headers = httpx.Headers(order)
+            r = client.post("/v1/conductivity", content=GOOD,
+                            headers=httpx.Headers([*order,
+                                                   ("content-type", "application/json")]))
+            assert r.status_code == 400 and "more than one authorization" in r.json()["detail"]
+            assert client.get("/v1/model", headers=headers).status_code == 400
+            admin = httpx.Headers([("authorization", "Bearer admin-token")] * 2)
+            assert client.post("/v1/admin/reload", headers=admin).status_code == 400
+        assert client.get("/v1/model", headers={"authorization": "Bearer query-token"}
+                          ).status_code == 200

@@ -161,3 +161,108 @@ def test_the_schema_spells_the_surrogates_modes_and_default():
 
     assert set(get_args(Outside)) == set(MODES)
     assert ConductivityRequest.model_fields["outside"].default == DEFAULT_MODE
+
+
+# the load-time proof of positivity and the big-answer encoder (issue 25) ----------------------
+
+def test_the_network_read_from_the_file_is_onnxruntimes(surrogate):
+    """The chain :mod:`network` decodes from the ONNX protobuf (no onnx package) computes
+    what onnxruntime computes, to float32 rounding, inside and far outside the region."""
+    from grainheat.services.inference.network import read_chain
+
+    chain = read_chain(MODEL, surrogate.input)
+    x = np.random.default_rng(0).uniform([0.0, -1.0], [0.9, 1.0], (5000, 2)).astype(np.float32)
+    theirs = surrogate.session.run(None, {surrogate.input: x})[0]
+    assert np.max(np.abs(chain(x.astype(np.float64)) - theirs)) < 1e-5
+
+
+def test_the_interval_bound_is_below_the_network_on_every_box(surrogate):
+    """lower_bound(lo, hi) ≤ the network at 200 points of each of 300 random boxes."""
+    from grainheat.services.inference.network import read_chain
+
+    chain = read_chain(MODEL, surrogate.input)
+    rng = np.random.default_rng(1)
+    lo = rng.uniform([0.05, -0.5], [0.3, 0.5], (300, 2))
+    hi = lo + rng.uniform(1e-4, 0.1, (300, 2))
+    bound = chain.lower_bound(lo, hi)
+    for i in range(300):
+        points = rng.uniform(lo[i], hi[i], (200, 2))
+        assert np.all(bound[i] <= chain(points).min(axis=0) + 1e-12)
+    assert surrogate.proof.bound > surrogate.proof.margin > 0
+
+
+def test_a_graph_the_proof_cannot_bound_is_refused(tmp_path):
+    """A network the load check cannot read as a chain of affine maps and monotone
+    activations (here x·x, the value times itself) is refused: positivity unproven."""
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper
+
+    from .helpers import copy_model, save_with_honest_card
+
+    model = copy_model(tmp_path)
+    graph = helper.make_graph(
+        [helper.make_node("Mul", ["porosity_fabric", "porosity_fabric"], ["square"]),
+         helper.make_node("Add", ["square", "one"], ["conductivity"])], "square",
+        [helper.make_tensor_value_info("porosity_fabric", TensorProto.FLOAT, ["n", 2])],
+        [helper.make_tensor_value_info("conductivity", TensorProto.FLOAT, ["n", 2])],
+        [helper.make_tensor("one", TensorProto.FLOAT, [2], [1.0, 1.0])])
+    save_with_honest_card(model, helper.make_model(
+        graph, opset_imports=[helper.make_opsetid("", 17)]))
+    onnx.checker.check_model(str(model))
+    with pytest.raises(ModelFileError, match="cannot bound this network"):
+        Surrogate(model)
+
+
+@pytest.mark.parametrize("n", [1, 1000, (1 << 18) + 1, 5 * (1 << 16) + 5])
+def test_a_big_json_answer_in_pieces_is_the_same_bytes(n):
+    """The hot path encodes answers above 2¹⁸ items column by column in pieces (so the GIL
+    turns); the bytes are those of one orjson call over the whole dict."""
+    import orjson
+
+    from grainheat.services.inference.route import json_answer
+
+    rng = np.random.default_rng(2)
+    tensor, inside = rng.uniform(-1, 300, (n, 3)), rng.random(n) < 0.5
+    columns = np.ascontiguousarray(tensor.T)
+    whole = orjson.dumps({"kxx": columns[0], "kyy": columns[1], "kxy": columns[2],
+                          "inside": inside, "model_sha256": "ab" * 32},
+                         option=orjson.OPT_SERIALIZE_NUMPY)
+    answer = json_answer(tensor, inside, "ab" * 32)
+    assert (answer if isinstance(answer, bytes) else b"".join(answer)) == whole
+
+
+def test_each_array_is_held_to_the_item_limit_on_its_bytes():
+    """The route counts each array's commas chunk by chunk as the body arrives: whatever the
+    chunks, the answer of a scan of the whole body (:func:`_scan`)."""
+    import random
+
+    from grainheat.services.inference.route import ArrayCounter, column_over
+
+    body = b'{"porosity": [' + b"0.1," * 9 + b'0.1], "fabric": [0, 0], "conductivity": 1}'
+    assert column_over(body, 10) is None and column_over(body, 9) == body.index(b"[")
+    assert column_over(b"[" * 9 + b"," * 50, 10) is None  # not a request: the parser says
+    rng = random.Random(0)
+    for _ in range(2000):
+        body = bytes(rng.choice(b"[],x") for _ in range(rng.randint(0, 60)))
+        limit, i = rng.randint(1, 6), 0
+        counter = ArrayCounter(limit)
+        while i < len(body):
+            step = rng.randint(1, 7)
+            counter.feed(body[i:i + step])
+            i += step
+        assert counter.over == _scan(body, limit), (body, limit)
+        assert counter.commas == body.count(b",")
+
+
+def _scan(body: bytes, limit: int) -> int | None:
+    """The reference: the commas between each ``[`` and the next ``]`` of the whole body."""
+    if body.count(b"[") > 8:
+        return None
+    start = body.find(b"[")
+    while start >= 0:
+        end = body.find(b"]", start)
+        end = len(body) if end < 0 else end
+        if body.count(b",", start, end) >= limit:
+            return start
+        start = body.find(b"[", end)
+    return None

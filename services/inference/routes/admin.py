@@ -22,6 +22,7 @@ from ..schemas import describe
 from ..settings import ServiceSettings
 
 RELOAD_BODY_BYTES = 4096
+REGISTRY_LOCK_S = 2.0  # how long a reload by sha256 waits for another program's lock, s
 
 router = APIRouter(dependencies=[Depends(require_admin)])
 
@@ -51,11 +52,11 @@ async def reload(request: Request, service: ServiceDep, holder: ModelDep) -> dic
         raise HTTPException(status, message) from None
     if wanted.sha256 is None:
         path, expected = settings.model_path, None
-    else:
-        path, expected = _registered(settings, wanted.sha256)
+    else:  # SQLite waits for another program's lock: never on the event loop
+        path, expected = await asyncio.to_thread(_registered, settings, wanted.sha256)
     try:
         new = await asyncio.to_thread(service.swap, path, expected)
-    except (ValueError, OSError) as err:
+    except (ValueError, OSError) as err:  # Surrogate raises nothing else for a bad file
         raise HTTPException(409, f"model refused, the old one stays: {err}") from None
     return {"model_sha256": new.sha256, "card_sha256": new.card_sha256,
             "swaps": holder.swaps}
@@ -90,11 +91,20 @@ def _registered(settings: ServiceSettings, sha256: str) -> tuple[Path, str]:
     """(file, the card digest on record) of a model in the registry; 404 if not there."""
     db = Path(settings.db_path or default_db_path())
     try:
-        rows = registered_models(db)
+        rows = registered_models(db, timeout=REGISTRY_LOCK_S)
     except sqlite3.Error as err:
-        raise HTTPException(409, f"the model registry {db.name} cannot be read: {err}") \
-            from None
+        locked = "locked" in str(err)
+        raise HTTPException(409, f"the model registry {db.name} cannot be read: {err}"
+                                 + (f" (another program held it for over {REGISTRY_LOCK_S:g} "
+                                    "s; retry)" if locked else "")) from None
     row = next((r for r in rows if r["sha256"] == sha256), None)
     if row is None:
         raise HTTPException(404, f"no model with sha256 {sha256[:12]}… in the registry")
-    return row["file"], card_digest(row["card"])
+    try:
+        digest = card_digest(row["card"]) if row["card"] is not None else None
+    except (ValueError, TypeError, RecursionError):
+        digest = None
+    if digest is None:
+        raise HTTPException(409, f"the registry's card of {sha256[:12]}… is not a readable "
+                                 "card; the old model stays")
+    return row["file"], digest

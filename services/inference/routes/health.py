@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter
-from fastapi.responses import Response
+from fastapi.responses import JSONResponse, Response
 
 from ..deps import ModelDep, ServiceDep
 
@@ -15,13 +15,18 @@ def healthz() -> dict:
     return {"status": "ok"}
 
 
-@router.get("/readyz")
-def readyz(holder: ModelDep) -> dict:
-    """Ready: the model serving now, which passed its card, probe and positivity checks."""
+@router.get("/readyz", responses={503: {"description": "no model yet, or the model serving "
+                                                      "has given answers it must not give"}})
+def readyz(holder: ModelDep) -> JSONResponse:
+    """Ready: the model serving now, which passed its card, probe and positivity checks; 503
+    ``degraded`` once it has answered K̃ ≤ 0 inside its validity region (answers withheld,
+    ``grainheat_withheld_items_total``) until another model is swapped in."""
     current = holder.current
-    return {"status": "ready", "model_sha256": current.sha256,
-            "card_sha256": current.card_sha256, "model_file": current.path.name,
-            "swaps": holder.swaps}
+    body = {"status": "degraded" if current.faults else "ready",
+            "model_sha256": current.sha256, "card_sha256": current.card_sha256,
+            "model_file": current.path.name, "swaps": holder.swaps,
+            "withheld_answers": current.faults}
+    return JSONResponse(body, status_code=503 if current.faults else 200)
 
 
 @router.get("/metrics", response_class=Response)
