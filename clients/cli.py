@@ -5,13 +5,21 @@ stdout, as one JSON object (DESIGN.md, Contracts). Logs and progress bars go to 
 """
 from __future__ import annotations
 
-import argparse
-import json
-import logging
 import sys
-from collections.abc import Callable
 
-from grainheat.services.cli_common import brief, jsonable
+if "serve" in sys.argv[1:3]:
+    # a process that will serve holds SIGHUP before it imports anything heavy: one that
+    # arrives while the commands load becomes serve's first reload
+    from grainheat.services.hangups import hold_hangups
+
+    hold_hangups()
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+from grainheat.services.cli_common import brief, jsonable  # noqa: E402
 
 Command = Callable[[argparse.Namespace], dict]
 

@@ -27,7 +27,7 @@ LAYERS = {"services.dem": (0,), "services.rve": (1,), "db": (2,), "services.work
 INITS = {"clients": (5,)}
 # leaves: importable by all, they import nothing of grainheat but other leaves
 LEAVES = {"services", "services.cli_common", "services.toml_config", "services.executor",
-          "services.stepping"}
+          "services.stepping", "services.hangups"}
 LEAF_PACKAGES = ("services.contracts",)
 # the one module that wires the ``cli`` modules of all layers together
 DISPATCHER = "clients.cli"

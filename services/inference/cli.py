@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
-import threading
 from pathlib import Path
 
 from pydantic import ValidationError
 
 from grainheat.services.contracts.errors import ParameterError
+from grainheat.services.hangups import hold_hangups
 
 from .flags import TUNABLE  # plain data: no pydantic-settings at registration
 
@@ -84,16 +83,6 @@ def cmd_serve(args: argparse.Namespace) -> dict:
                                "use, or an address not of this machine?)") from None
         raise
     return {}
-
-
-def hold_hangups() -> threading.Event:
-    """From now on a SIGHUP sets the returned event instead of ending the process (its default
-    action): one that arrives while ``serve`` loads its model or starts uvicorn becomes one
-    reload once the event loop serves (the app's lifespan takes SIGHUP over then)."""
-    event = threading.Event()
-    if hasattr(signal, "SIGHUP"):
-        signal.signal(signal.SIGHUP, lambda *_: event.set())
-    return event
 
 
 SECRET_FIELDS = ("token", "admin_token", "GRAINHEAT_API_TOKEN")
