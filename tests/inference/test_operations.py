@@ -199,9 +199,12 @@ def _maps(pid: int) -> str:
         return ""
 
 
-def test_sighup_during_start_up_is_a_reload_not_the_end():
-    """A SIGHUP while ``serve`` loads its model (onnxruntime's library is mapped, the port
-    not yet bound) ended the process; now it is one reload once the server serves."""
+@pytest.mark.parametrize("mapped", ["pydantic_core", "onnxruntime"])
+def test_sighup_during_start_up_is_a_reload_not_the_end(mapped):
+    """A SIGHUP during start-up ended the process; now it is one reload once the server
+    serves. Sent once ``mapped``'s compiled library is in the process: pydantic's while the
+    dispatcher imports its commands (before any command code runs), onnxruntime's while
+    ``serve`` loads its model (the port not yet bound)."""
     if not Path("/proc/self/maps").exists():
         pytest.skip("needs Linux /proc")
     port = free_port()
@@ -211,7 +214,7 @@ def test_sighup_during_start_up_is_a_reload_not_the_end():
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 60
-        while "onnxruntime" not in _maps(proc.pid):
+        while mapped not in _maps(proc.pid):
             assert proc.poll() is None and time.time() < deadline, proc.stderr.read()[-2000:]
             time.sleep(0.005)
         proc.send_signal(signal.SIGHUP)
@@ -231,39 +234,6 @@ def test_sighup_during_start_up_is_a_reload_not_the_end():
     finally:
         stop_service(proc)
 
-
-
-def test_sighup_while_the_dispatcher_loads_is_a_reload_not_the_end():
-    """A SIGHUP earlier still, while the dispatcher imports its commands (pydantic's compiled
-    core just mapped, before any command code runs), is held too and becomes one reload."""
-    if not Path("/proc/self/maps").exists():
-        pytest.skip("needs Linux /proc")
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if k != "GRAINHEAT_API_TOKEN"}
-    proc = subprocess.Popen([sys.executable, "-m", "grainheat.clients.cli", "serve", "--port",
-                             str(port), "--model", str(default_model_path())], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.time() + 60
-        while "pydantic_core" not in _maps(proc.pid):
-            assert proc.poll() is None and time.time() < deadline, proc.stderr.read()[-2000:]
-            time.sleep(0.005)
-        proc.send_signal(signal.SIGHUP)
-        url = f"http://127.0.0.1:{port}"
-        while True:
-            assert proc.poll() is None, f"SIGHUP ended serve: rc {proc.returncode}"
-            assert time.time() < deadline
-            try:
-                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.05)
-        while httpx.get(url + "/readyz", timeout=5).json()["swaps"] < 1:  # the folded reload
-            assert time.time() < deadline
-            time.sleep(0.05)
-        assert proc.poll() is None
-    finally:
-        stop_service(proc)
 
 def test_a_port_in_use_is_exit_1_with_a_clear_message(server):
     """uvicorn's own exit (3) became ``grainheat: failed: …``, exit 1, never a traceback."""
