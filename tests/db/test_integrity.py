@@ -10,30 +10,20 @@ import pytest
 from grainheat.clients.cli import main
 from grainheat.db.schema import MIGRATIONS, VERSION
 from grainheat.db.store import Store
-from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
+
+from .small import copy_database, filled_database
 
 
 @pytest.fixture(scope="module")
 def filled(tmp_path_factory):
-    path = tmp_path_factory.mktemp("db") / "db.sqlite"
-    specs = [RveSpec(particles=40, porosity=eta, ratio=1.0, seed=seed,
-                     protocol=ProtocolSettings(wall_speed=0.02))
-             for seed, eta in enumerate([0.12, 0.13, 0.14])]
-    with Store(path) as store:
-        store.enqueue(specs, "t")
-        for spec in specs:
-            store.put_result(run_rve(spec), store.mark_running(spec.key(), "test"))
-    return path
+    return filled_database(tmp_path_factory.mktemp("db") / "db.sqlite", [0.12, 0.13, 0.14],
+                           stored=3)
 
 
 @pytest.fixture
 def copy(filled, tmp_path):
     """A private copy of the filled database and its arrays."""
-    db = tmp_path / "db.sqlite"
-    with sqlite3.connect(filled) as src, sqlite3.connect(db) as dst:
-        src.backup(dst)
-    shutil.copytree(filled.with_suffix(".arrays"), db.with_suffix(".arrays"))
-    return db
+    return copy_database(filled, tmp_path / "db.sqlite")
 
 
 def _cli(capsys, *args):

@@ -6,8 +6,6 @@ after 30 s, not "not a grainheat database". Real SQLite files and a real second 
 through the dispatcher's main (the busy timeout is shortened to keep the test short)."""
 import json
 import random
-import shutil
-import sqlite3
 import subprocess
 import sys
 
@@ -16,7 +14,8 @@ import pytest
 import grainheat.db.store as store_module
 from grainheat.clients.cli import main
 from grainheat.db.store import Store
-from grainheat.services.rve.protocol import ProtocolSettings, RveSpec, run_rve
+
+from .small import copy_database, filled_database
 
 LOCKER = """
 import sqlite3, sys
@@ -36,28 +35,14 @@ CAMPAIGN = 'name = "x"\nparticles = 40\nporosities = [0.12]\nratios = [1.0]\n'
 
 @pytest.fixture(scope="module")
 def filled(tmp_path_factory):
-    """A database of 3 stored RVEs and 1 pending job."""
-    path = tmp_path_factory.mktemp("db") / "db.sqlite"
-    specs = [RveSpec(particles=40, porosity=eta, ratio=1.0, seed=seed,
-                     protocol=ProtocolSettings(wall_speed=0.02))
-             for seed, eta in enumerate([0.12, 0.13, 0.14, 0.15])]
-    with Store(path) as store:
-        store.enqueue(specs, "t")
-        for spec in specs[:3]:
-            store.put_result(run_rve(spec), store.mark_running(spec.key(), "test"))
-    return path
+    return filled_database(tmp_path_factory.mktemp("db") / "db.sqlite",
+                           [0.12, 0.13, 0.14, 0.15], stored=3)
 
 
 @pytest.fixture
 def copy(filled, tmp_path):
     """A private copy of the filled database (one file, no WAL) and its arrays."""
-    db = tmp_path / "db.sqlite"
-    with sqlite3.connect(filled) as src, sqlite3.connect(db) as dst:
-        src.backup(dst)
-    src.close()
-    dst.close()
-    shutil.copytree(filled.with_suffix(".arrays"), db.with_suffix(".arrays"))
-    return db
+    return copy_database(filled, tmp_path / "db.sqlite")
 
 
 @pytest.fixture

@@ -105,9 +105,11 @@ def test_a_storm_of_sighups_leaves_the_server_answering():
         assert health.status_code == 200 and proc.poll() is None
         after = httpx.post(url + "/v1/conductivity", json=body, timeout=5).json()
         assert after["kxx"] == before["kxx"]
-        time.sleep(1.0)  # let the folded reloads finish
+        while httpx.get(url + "/readyz", timeout=5).json()["swaps"] < 1:  # a folded reload
+            assert time.time() < deadline, "no SIGHUP reload was ever done"
+            time.sleep(0.05)
         swaps = httpx.post(url + "/v1/admin/reload", json={}, timeout=10).json()["swaps"]
-        assert 2 <= swaps <= 11  # at least one SIGHUP reload plus this one, at most one each
+        assert 2 <= swaps <= 11  # the SIGHUP reloads (one to ten: folded) plus this one
     finally:
         stop_service(proc)
 
