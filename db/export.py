@@ -16,6 +16,7 @@ import numpy as np
 
 from grainheat.services.rve.hull import polygon_area
 from grainheat.services.rve.stress import stress_descriptors
+from grainheat.services.rve.subregions import homogenize_subregions
 
 from .store import Store
 
@@ -23,6 +24,12 @@ COLUMNS = ("porosity", "f", "fxx", "fyy", "fxy", "kxx", "kyy", "kxy")
 # the stress state of each RVE (services.rve.stress), from its arrays file, when asked for;
 # under the 90° rotation s changes sign and the mean stress stays
 DESCRIPTORS = ("stress_anisotropy", "log_mean_stress")
+# how an RVE's η, F, K̃ (and stress) are measured: "hull", the method's rule as the RVE job
+# stored it (docs/method.md §3: considered contacts over the hull of their centres); "window",
+# the sub-regions' rule (services.rve.subregions) on the RVE's interior window, its walls' box
+# less one largest diameter on every side, recomputed from the arrays file (docs/method.md §4:
+# the same estimator for the database and for the squares of a packing)
+HOMOGENIZATIONS = ("hull", "window")
 
 
 class CorruptData(RuntimeError):
@@ -54,19 +61,33 @@ def verified_rows(store: Store, on_corrupt: str = "fail",
 
 
 def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail",
-            skipped: list | None = None, descriptors: bool = False) -> dict:
+            skipped: list | None = None, descriptors: bool = False,
+            homogenization: str = "hull") -> dict:
     """Columns as arrays plus ``key`` (RVE key) and ``rotation`` (0 or 90), one row each,
     from the rows whose arrays file is intact (:func:`verified_rows`); with ``descriptors``
-    also the :data:`DESCRIPTORS` columns, computed from each RVE's arrays."""
+    also the :data:`DESCRIPTORS` columns, computed from each RVE's arrays; ``homogenization``
+    one of :data:`HOMOGENIZATIONS` (``window`` implies the descriptors)."""
     if augment not in (None, "none", "rot90"):
         raise ValueError(f"augment must be 'rot90' or 'none', got {augment!r}")
+    if homogenization not in HOMOGENIZATIONS:
+        raise ValueError(f"homogenization must be one of {HOMOGENIZATIONS}, got "
+                         f"{homogenization!r}")
     rows = verified_rows(store, on_corrupt, skipped)
-    base = {c: np.array([r[c] for r in rows], dtype=float) for c in COLUMNS}
     columns: tuple[str, ...] = COLUMNS
-    if descriptors:
+    if homogenization == "window":
         young = store.material_young_modulus()
-        measured = [_stress_of(store.arrays_path(r), young) for r in rows]
-        base.update({c: np.array([m[c] for m in measured], dtype=float) for c in DESCRIPTORS})
+        measured = [window_measures(store.arrays_path(r), young) for r in rows]
+        base = {c: np.array([m[c] for m in measured], dtype=float)
+                for c in COLUMNS + DESCRIPTORS}
+        descriptors = True
+    else:
+        base = {c: np.array([r[c] for r in rows], dtype=float) for c in COLUMNS}
+        if descriptors:
+            young = store.material_young_modulus()
+            measured = [_stress_of(store.arrays_path(r), young) for r in rows]
+            base.update({c: np.array([m[c] for m in measured], dtype=float)
+                         for c in DESCRIPTORS})
+    if descriptors:
         columns = COLUMNS + DESCRIPTORS
     keys = np.array([r["key"] for r in rows])
     out = {c: base[c] for c in columns}
@@ -93,6 +114,31 @@ def _stress_of(path: Path, young_modulus: float) -> dict:
         x, radius, hull = g["position"][()], g["radius"][()], g["hull"][()]
         pairs = g["contacts/pairs"][()][g["contacts/considered"][()]]
     return stress_descriptors(x, radius, pairs, polygon_area(hull), young_modulus)
+
+
+def window_measures(path: Path, young_modulus: float) -> dict:
+    """η, F, f, K̃ and the stress descriptors of one RVE by the sub-regions' rule on its
+    interior window (:data:`HOMOGENIZATIONS`): every disk–disk contact whose contact point
+    lies in the window, disk areas clipped to it, over the window's area. The margin, one
+    largest diameter (2 r_max of the RVE's size distribution), leaves out the layer that the
+    walls order; η, F and K̃ of that layer are not the bulk's."""
+    with h5py.File(path, "r") as f:
+        g = f["rve"]
+        x, radius, walls = g["position"][()], g["radius"][()], g["walls"][()]
+        pairs = g["contacts/pairs"][()]
+        spec = json.loads(g.attrs["spec"])
+    margin = 2.0 * float(spec["sizes"]["r_max"])
+    x0, x1, y0, y1 = (float(w) for w in walls)
+    maps = homogenize_subregions(x, radius, pairs, (x0 + margin, x1 - margin, y0 + margin,
+                                                    y1 - margin), 1, 1,
+                                 young_modulus=young_modulus)
+    fabric, k, sigma = maps.fabric[0, 0], maps.conductivity[0, 0], maps.stress[0, 0]
+    mean = 0.5 * float(sigma[0] + sigma[1])
+    return {"porosity": float(maps.porosity[0, 0]), "f": float(fabric[0] - fabric[1]),
+            "fxx": float(fabric[0]), "fyy": float(fabric[1]), "fxy": float(fabric[2]),
+            "kxx": float(k[0]), "kyy": float(k[1]), "kxy": float(k[2]),
+            "stress_anisotropy": float(maps.stress_anisotropy[0, 0]),
+            "log_mean_stress": float(np.log(mean)) if mean > 0 else float("nan")}
 
 
 def dataset_hash(data: dict) -> str:

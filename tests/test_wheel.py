@@ -58,7 +58,7 @@ def test_the_wheel_carries_every_shipped_file(wheel):
     shipped = [p.relative_to(ROOT / "db") for p in (ROOT / "db" / "data").rglob("*")
                if p.is_file() and p.suffix in {".sqlite", ".onnx", ".json", ".h5"}]
     missing = [str(p) for p in shipped if f"grainheat/db/{p.as_posix()}" not in names]
-    assert len(shipped) > 136 and not missing, f"not in the wheel: {missing[:5]}"
+    assert len(shipped) > 217 and not missing, f"not in the wheel: {missing[:5]}"
     assert "grainheat/clients/scenes/baseline_isotropic.toml" in names
     assert not any(n.endswith((".sqlite-wal", ".sqlite-shm", ".partial")) for n in names)
 
@@ -111,7 +111,7 @@ def test_a_fresh_install_without_extras_runs_the_core_commands(wheel, tmp_path):
              "    rows = st.results()\n"
              "    print(len(rows), sum(st.arrays_path(r).is_file() for r in rows))\n")
     out = _run([str(venv / "bin" / "python"), "-c", check], tmp_path).stdout.split()
-    assert out == ["136", "136"]
+    assert out == ["217", "217"]  # the paper grid (136) and the turning paths (81)
     for module in ("fastapi", "matplotlib", "distributed", "torch"):
         probe = subprocess.run([str(venv / "bin" / "python"), "-c", f"import {module}"],
                                cwd=tmp_path, capture_output=True)

@@ -40,11 +40,17 @@ from grainheat.services.rve.packing import Packing, load_packing
 from grainheat.services.rve.subregions import homogenize_subregions
 from grainheat.services.training.dataset import r_squared, split_by_rve
 
+STATE = ("porosity", "f", "stress_anisotropy", "log_mean_stress")
+# name: (inputs, how the RVEs are measured (db.export.HOMOGENIZATIONS), ensemble members)
 CANDIDATES = {
-    "η, f": ("porosity", "f"),
-    "η, f, s": ("porosity", "f", "stress_anisotropy"),
-    "η, f, ln p": ("porosity", "f", "log_mean_stress"),
-    "η, f, s, ln p": ("porosity", "f", "stress_anisotropy", "log_mean_stress"),
+    "η, f": (("porosity", "f"), "hull", 1),
+    "η, f, s": (("porosity", "f", "stress_anisotropy"), "hull", 1),
+    "η, f, ln p": (("porosity", "f", "log_mean_stress"), "hull", 1),
+    "η, f, s, ln p": (STATE, "hull", 1),
+    "η, f (window)": (("porosity", "f"), "window", 1),
+    "η, f, s (window)": (("porosity", "f", "stress_anisotropy"), "window", 1),
+    "η, f, s, ln p (window)": (STATE, "window", 1),
+    "η, f, s, ln p (window, ensemble of 5)": (STATE, "window", 5),
 }
 
 
@@ -68,12 +74,14 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
                          test: float = 0.15, validation: float = 0.15,
                          progress=None) -> dict:
     """The table of the module docstring as JSON-able rows, one per candidate."""
+    from grainheat.services.training.ensemble import evaluate, train_ensemble  # noqa: PLC0415 (torch)
     from grainheat.services.training.train import predict, train  # noqa: PLC0415 (torch)
 
     say = progress or (lambda message: None)
     t0 = time.perf_counter()
     with Store(db) as store:
-        data = dataset(store, "rot90", descriptors=True)
+        datasets = {rule: dataset(store, "rot90", descriptors=True, homogenization=rule)
+                    for rule in ("hull", "window")}
     settings = ValidationSettings(fvm_tolerance=0.1, checks=False)
     scenes = []
     for path in packings:
@@ -86,19 +94,30 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
         direct = reference.maps.conductivity.reshape(-1, 3)[:, :2]
         scenes.append((path, packing, reference, subregion_inputs(packing), without, direct))
     rows = []
-    for name, inputs in CANDIDATES.items():
+    for name, (inputs, rule, members) in CANDIDATES.items():
         say(f"training on ({name})")
+        data = datasets[rule]
         split = split_by_rve(data, validation, seed, test=test, inputs=inputs)
-        fitted = train(split, seed=seed, epochs=epochs)
-        r2 = r_squared(split.y_test, predict(fitted.model, split.x_test))
-        row = {"inputs": name, "columns": list(inputs), "test_rves": int(len(set(
-            split.keys_test.tolist()))), "r2_test_kxx": float(r2[0]),
-            "r2_test_kyy": float(r2[1]),
-            "r2_validation_kxx": fitted.metrics["validation"]["r2_kxx"],
-            "r2_validation_kyy": fitted.metrics["validation"]["r2_kyy"], "packings": []}
+        if members > 1:
+            ensemble, _ = train_ensemble(split, members, seed, epochs)
+
+            def model(x, ensemble=ensemble):
+                return evaluate(ensemble, x)[0]
+        else:
+            fitted = train(split, seed=seed, epochs=epochs)
+
+            def model(x, net=fitted.model):
+                return predict(net, x)
+        r2 = r_squared(split.y_test, model(split.x_test))
+        r2_val = r_squared(split.y_val, model(split.x_val))
+        row = {"inputs": name, "columns": list(inputs), "homogenization": rule,
+               "members": members, "test_rves": int(len(set(split.keys_test.tolist()))),
+               "r2_test_kxx": float(r2[0]), "r2_test_kyy": float(r2[1]),
+               "r2_validation_kxx": float(r2_val[0]), "r2_validation_kyy": float(r2_val[1]),
+               "packings": []}
         for path, packing, reference, sub, without, direct in scenes:
             x = np.column_stack([sub[c] for c in inputs])
-            k_tilde = predict(fitted.model, x)
+            k_tilde = model(x)
             k = packing.spec.material.conductivity * k_tilde
             deviation = 100.0 * (k_tilde / direct - 1.0)  # against the squares' own Eq. 17
             field = ConductivitySpec(provider="field",
@@ -117,7 +136,7 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
         rows.append(row)
     return {"candidates": rows, "seed": seed, "epochs": epochs,
             "split": {"test": test, "validation": validation},
-            "rves": int(len(set(data["key"].tolist()))),
+            "rves": int(len(set(datasets["hull"]["key"].tolist()))),
             "wall_time_s": time.perf_counter() - t0}
 
 

@@ -49,6 +49,17 @@ def plot_all(out: Path, history: dict, split, predict, region, metrics: dict) ->
     files.append(_save(fig, out / "surrogate_parity.png"))
 
     x_all = np.vstack([split.x_train, split.x_val])
+    at = ""
+    if x_all.shape[1] > 2:  # the (η, f) plane at the data's median of the other inputs
+        rest = np.median(x_all[:, 2:], axis=0)
+        full = predict
+        at = " (" + ", ".join(f"{c} = {v:.3g}" for c, v in zip(split.inputs[2:], rest)) + ")"
+
+        def predict(x, full=full, rest=rest):
+            x = np.asarray(x)
+            if x.shape[1] == 2:
+                x = np.column_stack([x, np.tile(rest, (len(x), 1))])
+            return full(x)
     eta = np.linspace(x_all[:, 0].min() - 0.02, x_all[:, 0].max() + 0.02, 120)
     f = np.linspace(x_all[:, 1].min() - 0.05, x_all[:, 1].max() + 0.05, 120)
     ff, ee = np.meshgrid(f, eta)
@@ -64,7 +75,7 @@ def plot_all(out: Path, history: dict, split, predict, region, metrics: dict) ->
     fig.colorbar(mesh, ax=ax, label="K̃xx (ANN)")
     ax.set_xlabel("f = Fxx − Fyy")
     ax.set_ylabel("porosity η")
-    ax.set_title("K̃xx prediction; shaded: extrapolation")
+    ax.set_title("K̃xx prediction; shaded: extrapolation" + at, fontsize=9)
     ax.legend(loc="upper right", fontsize=8)
     files.append(_save(fig, out / "surrogate_surface_kxx.png"))
 

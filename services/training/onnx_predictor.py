@@ -13,7 +13,10 @@ def onnx_predictor(path: Path):
     options.intra_op_num_threads = 1
     session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
+    name = session.get_inputs()[0].name
+
     def predict(x: np.ndarray) -> np.ndarray:
-        return session.run(None, {"porosity_fabric": np.asarray(x, np.float32)})[0].astype(float)
+        """K̃ (the first output) at x [m, d]."""
+        return session.run(None, {name: np.asarray(x, np.float32)})[0].astype(float)
 
     return predict

@@ -153,4 +153,4 @@ def test_the_shipped_database_opens_at_the_current_schema_and_is_intact():
 
     with Store(default_db_path(), create=False) as store:
         report = store.check()
-    assert report["rows"] == report["rows_ok"] == 136 and report["rows_without_checksum"] == 0
+    assert report["rows"] == report["rows_ok"] == 217 and report["rows_without_checksum"] == 0
