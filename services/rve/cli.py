@@ -47,6 +47,112 @@ def cmd_rve(args: argparse.Namespace) -> dict:
     return summary
 
 
+HOMOGENIZE_TABLE_ROWS = 40  # the human table lists every rectangle up to this many
+
+
+def register_homogenize(sub: argparse._SubParsersAction) -> None:
+    """``grainheat homogenize PACKING --grid NX NY``: any packing's sub-region maps."""
+    from grainheat.services.cli_common import add_json_flag
+
+    from .packing_flags import add_packing_flags
+
+    p = sub.add_parser(
+        "homogenize",
+        help="a packing's sub-region maps: η, F, f, K (and the Love–Weber stress when the "
+             "material is known) in each rectangle of an NX × NY grid over its box, by the "
+             "validation scene's rules",
+        description="Reads our HDF5, a LAMMPS data or dump file, a LIGGGHTS dump or a CSV "
+                    "(x, y, r) packing (docs/formats.md) and homogenizes it per rectangle of "
+                    "the grid, as `grainheat validate` does its 10 × 2 sub-regions.")
+    p.add_argument("packing", type=Path, help="the packing file")
+    p.add_argument("--grid", type=int, nargs=2, default=(10, 2), metavar=("NX", "NY"),
+                   help="rectangles across and up (default: 10 2, the validation scene's)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for subregions.npz (an FVM `kind = \"file\"` microstructure "
+                        "and `field` conductivity), subregions.csv and scene.toml (default: "
+                        "none written)")
+    add_packing_flags(p)
+    add_json_flag(p)
+    p.set_defaults(func=cmd_homogenize, human=homogenize_text)
+
+
+def cmd_homogenize(args: argparse.Namespace) -> dict:
+    from grainheat.services.cli_common import check_out_folder
+
+    from .importers import read_packing_from_flags
+    from .packing_flags import material_stated
+    from .packing_maps import maps_summary, material_source, packing_maps, write_maps
+
+    nx, ny = args.grid
+    if nx < 1 or ny < 1:
+        raise ValueError(f"--grid: NX and NY must be >= 1, got {nx} {ny}")
+    check_out_folder(args.out)
+    packing = read_packing_from_flags(args.packing, args)
+    stated = material_stated(args)
+    source = material_source(packing, stated)
+    known = not source.startswith("the reference material")
+    maps = packing_maps(packing, nx, ny, stress=known)
+    summary = maps_summary(packing, maps, source)
+    if args.out is not None:
+        summary["files"] = write_maps(args.out, packing, maps)
+    return summary
+
+
+def homogenize_text(r: dict) -> str:
+    """The human summary: the packing, then one line per rectangle (or, past
+    HOMOGENIZE_TABLE_ROWS rectangles, the range of each quantity)."""
+    p, g, m = r["packing"], r["grid"], r["material"]
+    b = p["box_m"]
+    lines = [f"packing: {p['particles']} disks ({p['format']}, {p['file']}), box x "
+             f"{b[0]:.6g} … {b[1]:.6g} m, y {b[2]:.6g} … {b[3]:.6g} m "
+             f"({p['width_m']:.6g} m × {p['height_m']:.6g} m, from {p['box_from']})",
+             f"contacts: {p['contacts']} ({p['contacts_from']}); box porosity "
+             f"{p['box_porosity']:.4f}; material: k = {m['conductivity']:g} W/(m·K), E = "
+             f"{m['young_modulus']:.3g} Pa ({m['source']})",
+             f"grid {g['nx']} × {g['ny']}: rectangles {g['rectangle_m'][0]:.4g} m × "
+             f"{g['rectangle_m'][1]:.4g} m; {g['rows']}; K in W/(m·K), σ in kPa "
+             "(compression > 0)"]
+    stress = r["stress_pa"]
+    kw = r["k_w_per_m_k"]
+
+    def cell(row: int, col: int) -> str:
+        f = r["f"][row][col]
+        text = (f"{row:4d} {col:4d}  {r['porosity'][row][col]:6.4f} "
+                f"{'   —   ' if f is None else f'{f:+7.4f}'} "
+                f"{kw['kxx'][row][col]:8.3f} {kw['kyy'][row][col]:8.3f} "
+                f"{kw['kxy'][row][col]:+8.3f} {r['contacts'][row][col]:8d}")
+        if stress is not None:
+            text += "".join(f" {stress[k][row][col] / 1e3:9.3g}" for k in ("sxx", "syy", "sxy"))
+        return text
+
+    if g["nx"] * g["ny"] <= HOMOGENIZE_TABLE_ROWS:
+        lines.append(" row  col       η        f      Kxx      Kyy      Kxy contacts"
+                     + ("       σxx       σyy       σxy" if stress is not None else ""))
+        lines.extend(cell(row, col) for row in range(g["ny"]) for col in range(g["nx"]))
+    else:
+        lines.append(f"{g['nx'] * g['ny']} rectangles (every one: --json or --out):"
+                     "   min      mean       max")
+        series = {"η": r["porosity"], "f": r["f"], "Kxx": kw["kxx"], "Kyy": kw["kyy"],
+                  "Kxy": kw["kxy"], "contacts": r["contacts"]}
+        if stress is not None:
+            series.update({f"{k} (kPa)": [[v / 1e3 for v in row] for row in stress[k]]
+                           for k in ("sxx", "syy", "sxy")})
+        for name, table in series.items():
+            values = [v for row in table for v in row if v is not None]
+            if values:
+                lines.append(f"  {name:12s} {min(values):10.4g} "
+                             f"{sum(values) / len(values):10.4g} {max(values):10.4g}")
+    mean = r["means"]
+    lines.append(f"means: η {mean['porosity']:.4f}, Kxx {mean['kxx_w_per_m_k']:.3f}, Kyy "
+                 f"{mean['kyy_w_per_m_k']:.3f} W/(m·K)")
+    if stress is None:
+        lines.append(f"stress: {r['stress_note']}")
+    lines.extend(f"warning: {w}" for w in r["warnings"])
+    if "files" in r:
+        lines.append("files: " + ", ".join(r["files"].values()))
+    return "\n".join(lines)
+
+
 def register_bench(bench: argparse._SubParsersAction) -> None:
     """``grainheat bench dem`` and ``grainheat bench heat`` (the engine on RVE scenes)."""
     from grainheat.services.cli_common import add_json_flag

@@ -76,6 +76,23 @@ def contact_pairs(x: np.ndarray, radius: np.ndarray, candidates: np.ndarray) -> 
     return candidates[d < radius[candidates[:, 0]] + radius[candidates[:, 1]]]
 
 
+def overlap_pairs(x: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Every disk–disk pair that overlaps (centre distance d < r_i + r_j), int64 [m, 2] with
+    i < j, sorted: the contacts of a packing whose file stores none. A k-d tree over the
+    centres finds the candidates within the largest possible reach 2 max r, O(n log n).
+
+    x: centres, m, [n, 2]; radius: m, [n].
+    """
+    from scipy.spatial import cKDTree  # noqa: PLC0415 (scipy.spatial: only for imports)
+
+    x = np.asarray(x, dtype=float).reshape(-1, 2)
+    if len(x) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    candidates = cKDTree(x).query_pairs(2.0 * float(np.max(radius)), output_type="ndarray")
+    pairs = contact_pairs(x, np.asarray(radius, dtype=float), np.sort(candidates, axis=1))
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
 def homogenize(x: np.ndarray, radius: np.ndarray, wall_pos: np.ndarray, pairs: np.ndarray,
                overlap_corrected: bool = False) -> Homogenized:
     """Homogenize a final state: x (m, [n, 2]), radius (m, [n]), walls (m, [4]) and the

@@ -41,6 +41,7 @@ stresses, the coordination, the rattlers and the disks held by one contact).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -59,7 +60,8 @@ from pydantic import Field
 from ..dem.driver import DemSimulation
 from ..dem.params import Material, RunSettings, SizeDistribution
 from ..dem.state import Particles, Walls
-from .homogenize import contact_pairs
+from ..dem.walls import wall_distances
+from .homogenize import contact_pairs, overlap_pairs
 from .placement import random_placement
 from .protocol import RelaxationSettings, relax, spec_key
 
@@ -107,6 +109,33 @@ class PackingSpec(RelaxationSettings):
         return (0.0, self.width, 0.0, self.height)
 
 
+class DescribedSpec(PackingSpec):
+    """The box, disks and material of a packing made elsewhere (another DEM code, a CSV, an
+    HDF5 file without a spec): not a recipe, a description. ``width``/``height`` are the
+    box's sides (its lower-left corner is ``Packing.origin``), ``sizes`` the radii's range,
+    ``material`` the reference one unless stated; the protocol's fields keep their defaults
+    and mean nothing here. ``content_sha256`` (of the positions, radii and walls, m) makes
+    :meth:`key` name this packing, not only its box."""
+
+    particles: int = Field(ge=1, description="number of disks")
+    content_sha256: str = Field(description="sha256 of the float64 positions, radii and "
+                                            "walls (m), in that order")
+
+
+def described_spec(position: np.ndarray, radius: np.ndarray, walls: np.ndarray,
+                   material: Material | None = None) -> DescribedSpec:
+    """The :class:`DescribedSpec` of a packing that came without one (``material``: the
+    reference material of docs/method.md §1 when None)."""
+    digest = hashlib.sha256()
+    for a in (position, radius, walls):
+        digest.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return DescribedSpec(particles=len(radius), width=float(walls[1] - walls[0]),
+                         height=float(walls[3] - walls[2]),
+                         sizes=SizeDistribution(r_min=float(np.min(radius)),
+                                                r_max=float(np.max(radius))),
+                         material=material or Material(), content_sha256=digest.hexdigest())
+
+
 @dataclass(frozen=True)
 class MechanicalState:
     """What a DEM restart needs beyond the positions and radii (the leapfrog's state).
@@ -127,14 +156,17 @@ class MechanicalState:
 
 @dataclass
 class Packing:
-    """A relaxed packing in the box [0, W] × [0, H].
+    """A relaxed packing in the box ``walls`` ([0, W] × [0, H] for one made here; a packing
+    made elsewhere may sit anywhere: :attr:`origin`, :meth:`shifted_to_origin`).
 
     Attributes:
         position: centres, m, [n, 2]. radius: m, [n]. walls: (x_lo, x_hi, y_lo, y_hi), m, [4].
         pairs: disk–disk contacts (overlapping pairs), int64 [m, 2].
-        spec: the spec it was made from. provenance: steps, equilibrium, time step, wall
-        times, command, code version (JSON-able).
-        state: the mechanical state (None for a file written before it was kept).
+        spec: the spec it was made from, or for a packing made elsewhere its
+        :class:`DescribedSpec` (box sides, radii, material). provenance: steps, equilibrium,
+        time step, wall times, command, code version (JSON-able); ``source`` for an import.
+        state: the mechanical state (None for a file written before it was kept, or made
+        elsewhere).
     """
 
     position: np.ndarray
@@ -148,6 +180,29 @@ class Packing:
     @property
     def n(self) -> int:
         return self.radius.shape[0]
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """The box's lower-left corner (x_lo, y_lo), m."""
+        return float(self.walls[0]), float(self.walls[2])
+
+    def shifted_to_origin(self) -> Packing:
+        """The same packing moved so that its box is [0, W] × [0, H] (the frame of the FVM
+        grid and of the validation scene's probes); itself when it is there already. The
+        shift is kept in ``provenance["shifted_by_m"]`` (what was subtracted, m)."""
+        x0, y0 = self.origin
+        if x0 == 0.0 and y0 == 0.0:
+            return self
+        shift = np.array([x0, y0])
+        provenance = {**self.provenance, "shifted_by_m": [x0, y0]}
+        return Packing(position=self.position - shift, radius=self.radius,
+                       walls=self.walls - np.repeat(shift, 2), pairs=self.pairs, spec=self.spec,
+                       provenance=provenance, state=self.state)
+
+    def wall_contacts(self) -> np.ndarray:
+        """Disks overlapping each wall (x_lo, x_hi, y_lo, y_hi): centre-to-wall distance
+        h < r, the contacts that conduct heat from a wall (Eq. 11), int [4]."""
+        return np.sum(wall_distances(self.position, self.walls) < self.radius[:, None], axis=0)
 
     def box_porosity(self) -> float:
         """1 − Σ π r² / box area (disks overlapping a wall counted whole)."""
@@ -367,9 +422,14 @@ def save_packing(packing: Packing, path: Path) -> Path:
     return path
 
 
-def load_packing(path: Path) -> Packing:
+def load_packing(path: Path, material: Material | None = None) -> Packing:
     """Read a packing written by :func:`save_packing`; a missing, foreign or damaged file is
-    a :class:`ValueError` that names it. The contacts are checked against the positions."""
+    a :class:`ValueError` that names it. The contacts are checked against the positions.
+
+    Only the format attribute, ``position``, ``radius`` and ``walls`` are required: a file
+    written by other code without a ``spec`` gets a :class:`DescribedSpec` (``material``, else
+    the reference material), without ``provenance`` an empty one, without
+    ``contacts/pairs`` the overlapping pairs. ``material`` replaces a stored spec's."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no packing file at {path} (remake it with 'grainheat validate "
@@ -379,10 +439,11 @@ def load_packing(path: Path) -> Packing:
             if f.attrs.get("format") != FORMAT:
                 raise ValueError(f"{path} is not a validation packing (format "
                                  f"{f.attrs.get('format')!r}, expected {FORMAT!r})")
-            spec = PackingSpec.model_validate_json(f.attrs["spec"])
-            provenance = json.loads(f.attrs["provenance"])
+            spec_json = f.attrs.get("spec")
+            provenance = json.loads(f.attrs.get("provenance", "{}"))
             position, radius = f["position"][()], f["radius"][()]
-            walls, pairs = f["walls"][()], f["contacts/pairs"][()]
+            walls = f["walls"][()]
+            pairs = f["contacts/pairs"][()] if "contacts/pairs" in f else None
             state = MechanicalState(
                 velocity=f["state/velocity"][()], spin=f["state/spin"][()],
                 tangential=f["contacts/tangential"][()],
@@ -390,7 +451,11 @@ def load_packing(path: Path) -> Packing:
                 wall_load=f["state/wall_load"][()]) if "state" in f else None
     except (OSError, KeyError) as err:
         raise ValueError(f"cannot read the packing {path}: {err}") from None
-    n = radius.shape[0]
+    n = radius.shape[0] if radius.ndim == 1 else -1
+    if pairs is None and position.shape == (n, 2):
+        pairs = overlap_pairs(position, radius)
+        provenance.setdefault("contacts", "found from the overlaps (the file stores none)")
+    pairs = np.zeros((0, 2), np.int64) if pairs is None else pairs
     if position.shape != (n, 2) or walls.shape != (4,) or pairs.ndim != 2 or (
             len(pairs) and (pairs.min() < 0 or pairs.max() >= n)):
         raise ValueError(f"{path}: inconsistent array shapes (position {position.shape}, "
@@ -405,6 +470,18 @@ def load_packing(path: Path) -> Packing:
                               or state.wall_load.shape != (4,)):
         raise ValueError(f"{path}: the mechanical state's shapes do not match the disks and "
                          "contacts: the file is damaged")
+    if spec_json is None:
+        spec: PackingSpec = described_spec(position, radius, walls, material)
+    else:
+        try:
+            data = json.loads(spec_json)
+            spec = (DescribedSpec if "content_sha256" in data else PackingSpec).model_validate(
+                data)
+        except ValueError as err:  # JSON or pydantic
+            raise ValueError(f"{path}: its spec attribute is not a packing spec: "
+                             f"{str(err).splitlines()[0]}") from None
+        if material is not None:
+            spec = spec.model_copy(update={"material": material})
     return Packing(position=position, radius=radius, walls=walls, pairs=pairs, spec=spec,
                    provenance=provenance, state=state)
 
