@@ -130,12 +130,14 @@ MUTANTS = [
            "out[2] = c * s * (k2 - k1)", ("tests/inference/test_surrogate.py",),
            "rotation back from the principal frame"),
     Mutant("surrogate", "services/inference/surrogate.py",
-           "x = self.region.project(np.column_stack([porosity, f])).astype(np.float32)",
-           "x = np.column_stack([porosity, f]).astype(np.float32)",
+           "x = self.region.clamped(point).astype(np.float32)",
+           "x = point.astype(np.float32)",
            ("tests/inference/test_surrogate.py",), "clamp does not clamp"),
     Mutant("surrogate", "services/inference/kernels.py",
-           "if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:",
-           "if normal[e, 0] * eta + normal[e, 1] * fi > offset[e]:",
+           "            if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:\n"
+           "                ok = False\n                break\n        inside[i] = ok",
+           "            if normal[e, 0] * eta + normal[e, 1] * fi > offset[e]:\n"
+           "                ok = False\n                break\n        inside[i] = ok",
            ("tests/inference/test_surrogate.py",), "hot-path hull test inverted"),
     Mutant("service", "services/inference/route.py",
            "                        commas += chunk.count(b\",\")",

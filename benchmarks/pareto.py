@@ -21,6 +21,7 @@ from grainheat.clients.studies.pareto import (
     BASE_SEED,
     RVE_POROSITIES,
     RVE_RATIOS,
+    WALL_VARIANTS,
     run_pareto,
 )
 
@@ -130,6 +131,12 @@ def _defaults(result: dict) -> list[str]:
                 f"against {m['error_a']:.2f} / {m['error_b']:.2f} / {m['error_mean']:.2f} % in "
                 f"{m['steps']} steps and {m['online_s']:.3f} s at the method's dt = 1 s.")
             gaps += [abs(a[k] - m[k]) for k in ("error_a", "error_b", "error_mean")]
+    for label, _ in WALL_VARIANTS:  # issue 22: what the graded cells and the wall R buy
+        v = pts.get((f"{label}, adaptive {tol:g} K", "direct"))
+        if v:
+            lines.append(f"  - {label}, adaptive {tol:g} K, K direct: A, B, mean "
+                         f"{v['error_a']:.2f} / {v['error_b']:.2f} / {v['error_mean']:.2f} % "
+                         f"in {v['online_s']:.3f} s ({v['grid']['cells_y']} cells up).")
     dem = {p["setting"]: p for p in result["stages"]["dem"]["points"]}
     new, old = dem.get("BDF4 error-controlled, 3e-4 K (default)"), dem.get(
         "BDF2 staged (the former default)")
@@ -138,7 +145,9 @@ def _defaults(result: dict) -> list[str]:
                      f"{new['error_max']:.4f} % of 100 K from the explicit pipe model in "
                      f"{new['online_s']:.2f} s, against {old['error_max']:.4f} % in "
                      f"{old['online_s']:.2f} s with the former staged BDF2.")
-    return [f"The defaults that follow: `grainheat validate` keeps the method's grid (80 × 16), "
+    return [f"The defaults that follow: `grainheat validate` grades the method's grid (80 × 16) "
+            f"at the heated wall and holds that wall behind its wall layer's resistance "
+            f"(issue 22, method §6; the rows below the first two say what each buys), "
             f"runs its DEM reference with error-controlled BDF4 (3e-4 K per step; on the "
             f"DEM front below), and steps the FVM "
             f"with the controller at {tol:g} K instead of 5000 fixed steps (`--dt 1` gives "

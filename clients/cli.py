@@ -19,7 +19,7 @@ import json  # noqa: E402
 import logging  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 
-from grainheat.services.cli_common import brief, jsonable  # noqa: E402
+from grainheat.services.cli_common import Parser, brief, jsonable, version  # noqa: E402
 
 Command = Callable[[argparse.Namespace], dict]
 
@@ -36,10 +36,14 @@ def build_parser() -> argparse.ArgumentParser:
     from grainheat.services.training import cli as training_cli
     from grainheat.services.worker import cli as worker_cli
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="grainheat",
-        description="Data-driven continuum–discrete heat conduction through granular media.")
+        description="Data-driven continuum–discrete heat conduction through granular media.",
+        epilog="Each command's flags: grainheat COMMAND --help. File formats (scene, campaign,\n"
+               "packing): docs/formats.md; from a packing of your own to the continuum answer,\n"
+               "from Python: docs/tutorial.md.")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logs on stderr")
+    parser.add_argument("--version", action="version", version=f"grainheat {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     rve_cli.register(sub)
     rve_cli.register_homogenize(sub)

@@ -15,8 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     db = sub.add_parser("db", help="the microscale database").add_subparsers(
         dest="db_command", required=True, metavar="DB_COMMAND")
     e = db.add_parser("export", help="the training dataset (η, f, F, K̃) with augmentation")
-    e.add_argument("--augment", choices=["rot90", "none"], default="rot90")
-    e.add_argument("--format", choices=["csv", "npz"], default="csv")
+    e.add_argument("--augment", choices=["rot90", "none"], default="rot90",
+                   help="rot90 adds each RVE's 90° twin (Kxx and Kyy swapped, f negated)")
+    e.add_argument("--format", choices=["csv", "npz"], default="csv", help="the file's format")
     e.add_argument("--out", type=Path, default=None, help="file (default dataset.<format>)")
     e.add_argument("--on-corrupt", choices=["fail", "skip"], default="fail",
                    help="a row whose HDF5 file is missing, unreadable, of the wrong shape or "
@@ -31,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json_flag(c)
     c.set_defaults(func=cmd_check)
     p = db.add_parser("plot", help="K̃ maps over the f–η plane (Fig. 7)")
-    p.add_argument("--out", type=Path, default=Path("docs/figures"))
+    p.add_argument("--out", type=Path, default=Path("docs/figures"),
+                   help="folder for database_maps.png")
     _db_flag(p)
     add_json_flag(p)
     p.set_defaults(func=cmd_plot)

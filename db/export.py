@@ -24,6 +24,7 @@ COLUMNS = ("porosity", "f", "fxx", "fyy", "fxy", "kxx", "kyy", "kxy")
 # the stress state of each RVE (services.rve.stress), from its arrays file, when asked for;
 # under the 90° rotation s changes sign and the mean stress stays
 DESCRIPTORS = ("stress_anisotropy", "log_mean_stress")
+WINDOW_ONLY = ("coordination",)  # measured by the window rule only (z = 2 n_c / n_d)
 # how an RVE's η, F, K̃ (and stress) are measured: "hull", the method's rule as the RVE job
 # stored it (docs/method.md §3: considered contacts over the hull of their centres); "window",
 # the sub-regions' rule (services.rve.subregions) on the RVE's interior window, its walls' box
@@ -78,7 +79,7 @@ def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail
         young = store.material_young_modulus()
         measured = [window_measures(store.arrays_path(r), young) for r in rows]
         base = {c: np.array([m[c] for m in measured], dtype=float)
-                for c in COLUMNS + DESCRIPTORS}
+                for c in COLUMNS + DESCRIPTORS + WINDOW_ONLY}
         descriptors = True
     else:
         base = {c: np.array([r[c] for r in rows], dtype=float) for c in COLUMNS}
@@ -88,7 +89,7 @@ def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail
             base.update({c: np.array([m[c] for m in measured], dtype=float)
                          for c in DESCRIPTORS})
     if descriptors:
-        columns = COLUMNS + DESCRIPTORS
+        columns = COLUMNS + DESCRIPTORS + (WINDOW_ONLY if homogenization == "window" else ())
     keys = np.array([r["key"] for r in rows])
     out = {c: base[c] for c in columns}
     out["key"], out["rotation"] = keys, np.zeros(len(rows), dtype=np.int64)
@@ -99,6 +100,8 @@ def dataset(store: Store, augment: str | None = "rot90", on_corrupt: str = "fail
         if descriptors:
             twin.update(stress_anisotropy=-base["stress_anisotropy"],
                         log_mean_stress=base["log_mean_stress"])
+            if "coordination" in base:  # a count: the rotation leaves it
+                twin["coordination"] = base["coordination"]
         out = {c: np.concatenate([out[c], twin[c]]) for c in columns}
         out["key"] = np.concatenate([keys, keys])
         out["rotation"] = np.concatenate([np.zeros(len(rows), np.int64),
@@ -132,9 +135,11 @@ def window_measures(path: Path, young_modulus: float) -> dict:
     maps = homogenize_subregions(x, radius, pairs, (x0 + margin, x1 - margin, y0 + margin,
                                                     y1 - margin), 1, 1,
                                  young_modulus=young_modulus)
+    assert maps.stress is not None and maps.stress_anisotropy is not None  # E was given
     fabric, k, sigma = maps.fabric[0, 0], maps.conductivity[0, 0], maps.stress[0, 0]
     mean = 0.5 * float(sigma[0] + sigma[1])
-    return {"porosity": float(maps.porosity[0, 0]), "f": float(fabric[0] - fabric[1]),
+    return {"coordination": float(maps.coordination[0, 0]),
+            "porosity": float(maps.porosity[0, 0]), "f": float(fabric[0] - fabric[1]),
             "fxx": float(fabric[0]), "fyy": float(fabric[1]), "fxy": float(fabric[2]),
             "kxx": float(k[0]), "kyy": float(k[1]), "kxy": float(k[2]),
             "stress_anisotropy": float(maps.stress_anisotropy[0, 0]),

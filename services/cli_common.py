@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from importlib import metadata
 from pathlib import Path
 from typing import TypeVar
 
@@ -31,10 +32,43 @@ def brief(text: str, limit: int = MESSAGE_CHARS) -> str:
     return f"{text[:limit]}… ({len(text) - limit} more characters)"
 
 
-def add_json_flag(parser: argparse.ArgumentParser) -> None:
-    """``--json``: print one JSON object on stdout and nothing else (DESIGN, Contracts)."""
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object on stdout and nothing else")
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Every flag's help ends with its default, unless the help states it already or there
+    is none to show (``None``, a switch that is off); descriptions keep their line breaks."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if ("default" in text.lower() or default is None or default is False
+                or default == argparse.SUPPRESS
+                or (not action.option_strings and action.nargs not in ("?", "*"))):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class Parser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` with :class:`HelpFormatter`; subcommands made by
+    ``add_subparsers`` are of this class too, so every command shows its defaults."""
+
+    def __init__(self, *args, formatter_class=HelpFormatter, **kwargs):
+        if formatter_class is argparse.ArgumentDefaultsHelpFormatter:  # ours refines it
+            formatter_class = HelpFormatter
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
+
+
+def version() -> str:
+    """The installed distribution's version (``grainheat --version``)."""
+    try:
+        return metadata.version("grainheat")
+    except metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
+def add_json_flag(parser: argparse.ArgumentParser,
+                  text: str = "print one JSON object on stdout and nothing else") -> None:
+    """``--json``: print one JSON object on stdout and nothing else (DESIGN, Contracts);
+    ``text`` says when, for a command that runs until stopped."""
+    parser.add_argument("--json", action="store_true", help=text)
 
 
 class Report(dict):

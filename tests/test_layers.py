@@ -21,7 +21,7 @@ SPANNING = ("services", "clients")  # namespace tops over several layers (db is 
 LAYERS = {"services.dem": (0,), "services.rve": (1,), "db": (2,), "services.worker": (3,),
           "services.training": (3,), "services.inference": (4,), "clients.api": (5, 0),
           "clients.fvm": (5, 1), "clients.scenes": (5, 2), "clients.studies": (5, 3),
-          "clients.cli": (5, 4)}
+          "clients.pipeline": (5, 3, 5), "clients.cli": (5, 4)}
 # package inits placed on their own (exact module names, not prefixes): the ``clients``
 # package is imported with each of its modules, so it sits below all of them
 INITS = {"clients": (5,)}

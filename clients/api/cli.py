@@ -9,7 +9,8 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
 
     b = bench.add_parser("serve", help="the service on loopback: round trips and throughput "
                                        "against in-process evaluation")
-    b.add_argument("--repeats", type=int, default=200)
+    b.add_argument("--repeats", type=int, default=200,
+                   help="round trips per batch size (the median and p99 are of these)")
     b.add_argument("--seconds", type=float, default=5.0, help="concurrent-load duration")
     add_json_flag(b)
     b.set_defaults(func=cmd_bench_serve)

@@ -1,7 +1,10 @@
 """Typed client of the inference API (httpx, sync and async).
 
 Numpy arrays in and out; keep-alive; retries with exponential backoff on connection errors
-and 503; the binary body chosen by itself for batches of ``binary_from`` items or more.
+and 503; the binary body chosen by itself for batches of ``binary_from`` items or more. A
+model whose inputs derive from the stress needs ``stress=`` (σxx, σyy, σxy) [n, 3] in Pa,
+one of the coordination ``coordination=`` z [n] (contacts per disk, ≥ 0); a model with an
+uncertainty output answers σ of K too (:attr:`Answer.k_sd`).
 """
 from __future__ import annotations
 
@@ -18,7 +21,14 @@ from tenacity import (
     wait_exponential,
 )
 
-from grainheat.services.contracts.wire import BINARY, DEFAULT_MODE, decode_binary
+from grainheat.services.contracts.wire import (
+    BINARY,
+    COORDINATION,
+    DEFAULT_MODE,
+    STRESS,
+    decode_binary,
+    decode_binary_sd,
+)
 
 RETRYABLE = (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError,
              httpx.ConnectTimeout)
@@ -48,17 +58,30 @@ class Answer:
     conductivity: np.ndarray  # [n, 3] (Kxx, Kyy, Kxy), W/(m·K)
     inside: np.ndarray  # [n] bool
     model_sha256: str
+    k_sd: np.ndarray | None = None  # [n, 3] σ of (Kxx, Kyy, Kxy), W/(m·K), if the model says
 
 
-def _request(porosity, fabric, k, outside, binary_from):
+def _request(porosity, fabric, k, outside, binary_from, stress=None, coordination=None):
     eta = np.ascontiguousarray(porosity, dtype="<f8").ravel()
     fab = np.asarray(fabric, dtype="<f8")
     kk = np.asarray(k, dtype="<f8")
     n = eta.size
+    sig = None if stress is None else np.asarray(stress, dtype="<f8").reshape(-1, 3)
+    z = None if coordination is None else np.asarray(coordination, dtype="<f8").ravel()
     if n >= binary_from:
         cols = ["porosity", "fabric"] if fab.ndim == 1 else ["porosity", "fabric_xx",
                                                              "fabric_yy", "fabric_xy"]
         parts = [eta] + ([fab] if fab.ndim == 1 else [fab[:, 0], fab[:, 1], fab[:, 2]])
+        if sig is not None:
+            if sig.shape[0] != n:  # the binary body could not say which rows are missing
+                raise ValueError(f"stress: {sig.shape[0]} rows for {n} items")
+            cols += list(STRESS)
+            parts += [sig[:, 0], sig[:, 1], sig[:, 2]]
+        if z is not None:
+            if z.size != n:
+                raise ValueError(f"coordination: {z.size} values for {n} items")
+            cols.append(COORDINATION)
+            parts.append(z)
         parts.append(kk.ravel() if kk.ndim else kk.reshape(1))
         body = b"".join(np.ascontiguousarray(p, dtype="<f8").tobytes() for p in parts)
         headers = {"content-type": BINARY, "x-grainheat-items": str(n),
@@ -72,6 +95,11 @@ def _request(porosity, fabric, k, outside, binary_from):
     else:
         payload.update(fabric_xx=fab[:, 0].tolist(), fabric_yy=fab[:, 1].tolist(),
                        fabric_xy=fab[:, 2].tolist())
+    if sig is not None:
+        payload.update(stress_xx=sig[:, 0].tolist(), stress_yy=sig[:, 1].tolist(),
+                       stress_xy=sig[:, 2].tolist())
+    if z is not None:
+        payload[COORDINATION] = z.tolist()
     return {"json": payload}, n
 
 
@@ -84,10 +112,14 @@ def _answer(response: httpx.Response, n: int) -> Answer:
         raise ApiError(response.status_code, str(message))
     if response.headers.get("content-type", "").startswith(BINARY):
         tensor, inside = decode_binary(response.content, n)
-        return Answer(tensor, inside, response.headers.get("x-grainheat-model", ""))
+        sd = (decode_binary_sd(response.content, n)
+              if "kxx_sd" in response.headers.get("x-grainheat-columns", "") else None)
+        return Answer(tensor, inside, response.headers.get("x-grainheat-model", ""), sd)
     data = response.json()
+    sd = data.get("k_sd")
     return Answer(np.column_stack([data["kxx"], data["kyy"], data["kxy"]]),
-                  np.asarray(data["inside"], dtype=bool), data["model_sha256"])
+                  np.asarray(data["inside"], dtype=bool), data["model_sha256"],
+                  None if sd is None else np.asarray(sd, dtype=float).reshape(-1, 3))
 
 
 class ConductivityClient:
@@ -112,13 +144,26 @@ class ConductivityClient:
         retrying = Retrying(**_retry_policy(self.retries, self.backoff))
         return retrying(self.http.request, method, url, **kwargs)
 
-    def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE) -> Answer:
-        """K for each item: ``fabric`` is f [n] or (Fxx, Fyy, Fxy) [n, 3]; k scalar or [n]."""
-        kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
+    def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE,
+                     stress=None, coordination=None) -> Answer:
+        """K for each item: ``fabric`` is f [n] or (Fxx, Fyy, Fxy) [n, 3]; k scalar or [n];
+        ``stress`` (σxx, σyy, σxy) [n, 3], Pa, compression positive, in the fabric's axes
+        (needed by a model of the stress), ``coordination`` z [n], contacts per disk, ≥ 0
+        (needed by a model of it); GET /readyz's ``request_fields`` say which."""
+        kwargs, n = _request(porosity, fabric, k, outside, self.binary_from, stress,
+                             coordination)
         return _answer(self._send("POST", "/v1/conductivity", **kwargs), n)
 
     def model(self) -> dict:
         response = self._send("GET", "/v1/model")
+        if response.status_code != 200:
+            raise ApiError(response.status_code, response.text)
+        return response.json()
+
+    def readiness(self) -> dict:
+        """``GET /readyz``'s body: the served model's sha256, ``inputs``, ``request_fields``
+        and ``k_sd`` (raises :class:`ApiError` unless ready)."""
+        response = self._send("GET", "/readyz")
         if response.status_code != 200:
             raise ApiError(response.status_code, response.text)
         return response.json()
@@ -152,6 +197,8 @@ class AsyncConductivityClient:
         retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff))
         return await retrying(self.http.request, method, url, **kwargs)
 
-    async def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE) -> Answer:
-        kwargs, n = _request(porosity, fabric, k, outside, self.binary_from)
+    async def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE,
+                           stress=None, coordination=None) -> Answer:
+        kwargs, n = _request(porosity, fabric, k, outside, self.binary_from, stress,
+                             coordination)
         return _answer(await self._send("POST", "/v1/conductivity", **kwargs), n)

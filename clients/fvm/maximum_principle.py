@@ -11,7 +11,9 @@ DMP_TOLERANCE = 1e-9  # relative to the bounds' span (at least 1 K): the solves 
 
 def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
     """The discrete maximum principle: with no flux side and no source, the exact solution
-    stays within [min, max] of the initial temperature and the fixed boundary ones, for any
+    stays within [min, max] of the initial temperature and the boundary ones (T̄ of a
+    temperature side, and T∞ of a convective side, which enters the scheme as a T̄ behind a
+    larger resistance: a positive diagonal term and its source, no new coupling), for any
     SPD K. Only implicit Euler at a fixed step with diagonal K (an M-matrix) guarantees it
     (``guaranteed``); BDF2, Crank–Nicolson, the error controller and K_xy do not, and they
     are checked all the same (the stress campaign in docs/benchmarks.md). The controller's
@@ -21,7 +23,7 @@ def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
     sides = scene.boundary.values()
     if any(b.kind == "flux" and b.value != 0 for b in sides):
         return {"checked": False, "why": "a flux side adds heat (no maximum principle)"}
-    fixed = [b.value for b in sides if b.kind == "temperature"]
+    fixed = [b.value for b in sides if b.kind in ("temperature", "convective")]
     lo = min([scene.initial["temperature"], *fixed])
     hi = max([scene.initial["temperature"], *fixed])
     values = [np.asarray(f) for f in fields if np.size(f)]

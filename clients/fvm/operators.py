@@ -9,16 +9,25 @@ Face rules (stated choices):
   half cells in series, ``G = area / (h_P/(2 K_nn,P) + h_E/(2 K_nn,E))``; exact for a layered
   medium and right for jumps between sub-regions.
 * Cross part (K_xy ≠ 0): the tangential gradient at a face is the mean of the two cells'
-  central differences (one-sided at insulated or flux sides, using the wall value at
-  fixed-temperature sides), times the distance-weighted mean of K_xy. Second order on smooth
+  central differences (one-sided at insulated, flux or convective sides, using the wall value
+  at fixed-temperature sides), times the distance-weighted mean of K_xy. Second order on smooth
   fields; the stencil then has nine points, and for any K_xy ≠ 0 two of its corner couplings
   have the wrong sign (≈ |K_xy|/4 of a face coupling each), so it is not an M-matrix and the
   discrete maximum principle is not guaranteed. The assembly reports the cells concerned and
   the worst ratio of positive couplings to the diagonal (:attr:`Operator.positive_coupling`);
   the solver warns. Overshoots stay small while |K_xy| ≪ √(K_xx K_yy) (tests/fvm).
 * Boundaries, per side: ``temperature`` (fixed T̄, uniform along the side: normal two-point
-  flux over the half cell, tangential gradient zero), ``flux`` (q̄ in W/m² into the domain) or
-  ``insulated``.
+  flux over the half cell, tangential gradient zero), ``convective`` (Robin: a temperature
+  T∞ behind a surface conductance h, W/(m²K); see below), ``flux`` (q̄ in W/m² into the
+  domain) or ``insulated``.
+* Convective (Robin) sides: −(K∇T)·n = h (T_w − T∞) at the wall. The film 1/h and the half
+  cell (Δ/2)/K_nn between the wall and the cell centre are two resistances in series, so a
+  boundary face of area a conducts ``G = a / (1/h + Δ/(2 K_nn))`` = a h / (1 + h Δ/(2 K_nn))
+  from T∞ to the cell: the same two-point flux as a fixed-temperature side (its h → ∞ limit),
+  exact for a layered medium, and h = 0 is insulated. A temperature T behind a contact
+  resistance R (m²K/W) is the same condition with h = 1/R (:meth:`BoundaryCondition.contact`).
+  The wall temperature is unknown, so the cross part's tangential gradient is one-sided there,
+  as at an insulated side. h may vary along the side (see :class:`BoundaryCondition`).
 
 Each interior face flux is added to one cell and subtracted from its neighbour, so the
 interior fluxes cancel and the global energy balance holds to round-off.
@@ -34,22 +43,59 @@ import scipy.sparse as sp
 from .grid import Grid
 
 SIDES = ("left", "right", "bottom", "top")
-Kind = Literal["temperature", "flux", "insulated"]
+Kind = Literal["temperature", "convective", "flux", "insulated"]
+KINDS = ("temperature", "convective", "flux", "insulated")
 
 
 @dataclass(frozen=True)
 class BoundaryCondition:
-    """One side: ``temperature`` (value in K), ``flux`` (value in W/m², into Ω) or ``insulated``."""
+    """One side: ``temperature`` (value T̄ in K), ``convective`` (value T∞ in K behind the
+    surface conductance ``h`` in W/(m²K)), ``flux`` (value in W/m², into Ω) or ``insulated``.
+
+    ``h``: a number, or a sequence of m values along the side (increasing x on the bottom and
+    top, increasing y on the left and right): the side is split into m equal segments, as
+    sub-region columns split the domain, and each boundary cell takes the value of the segment
+    that holds its centre. On a uniform grid a list of one value per boundary cell is one per
+    cell."""
 
     kind: Kind = "insulated"
     value: float = 0.0
+    h: float | tuple[float, ...] | None = None
 
     def __post_init__(self):
-        if self.kind not in ("temperature", "flux", "insulated"):
-            raise ValueError(f"boundary kind must be temperature, flux or insulated, "
-                             f"got {self.kind!r}")
+        if self.kind not in KINDS:
+            raise ValueError(f"boundary kind must be one of {', '.join(KINDS)}, got "
+                             f"{self.kind!r}")
         if not np.isfinite(self.value):
             raise ValueError(f"boundary value must be finite, got {self.value}")
+        if self.kind != "convective":
+            if self.h is not None:
+                raise ValueError(f"h (W/(m²K)) is for a convective side, not {self.kind!r}")
+            return
+        if self.h is None:
+            raise ValueError("a convective side needs h, W/(m²K)")
+        h = np.asarray(self.h, dtype=float)
+        if h.ndim > 1 or h.size == 0 or not np.all(np.isfinite(h)) or np.any(h < 0):
+            raise ValueError(f"h must be a finite number >= 0 W/(m²K) or a non-empty list of "
+                             f"them, got {self.h!r}")
+        object.__setattr__(self, "h", float(h) if h.ndim == 0 else tuple(h.tolist()))
+
+    @classmethod
+    def contact(cls, temperature: float, resistance) -> BoundaryCondition:
+        """A temperature (K) behind a contact resistance R (m²K/W, a number or a list along
+        the side, > 0): the convective kind with h = 1/R."""
+        r = np.asarray(resistance, dtype=float)
+        if not np.all(r > 0):
+            raise ValueError(f"a contact resistance must be > 0 m²K/W, got {resistance!r}")
+        h = 1.0 / r
+        return cls("convective", temperature, float(h) if h.ndim == 0 else tuple(h.tolist()))
+
+    def conductance_along(self, centres: np.ndarray, lo: float, hi: float) -> np.ndarray:
+        """h (W/(m²K)) at the boundary cells whose centres (m, along the side from ``lo`` to
+        ``hi``) are given: the segment rule of the class docstring."""
+        h = np.atleast_1d(np.asarray(self.h, dtype=float))
+        segment = np.minimum(((centres - lo) / (hi - lo) * h.size).astype(int), h.size - 1)
+        return h[segment]
 
 
 @dataclass(frozen=True)
@@ -58,9 +104,9 @@ class Operator:
 
     matrix: sp.csr_matrix
     source: np.ndarray
-    boundary_conductance: np.ndarray  # W/K per fixed-temperature boundary face
+    boundary_conductance: np.ndarray  # W/K per fixed-temperature or convective boundary face
     boundary_cell: np.ndarray  # the cell of each such face
-    boundary_temperature: np.ndarray  # K
+    boundary_temperature: np.ndarray  # K: T̄, or T∞ behind the convective film
     flux_inflow: float  # W, from the flux sides
     monotone: bool
     wrong_sign_cells: np.ndarray  # cells with a positive off-diagonal coupling
@@ -194,15 +240,20 @@ def assemble(grid: Grid, conductivity: np.ndarray, bcs: dict) -> Operator:
     # ---- boundary faces
     b_cond, b_cell, b_temp = [], [], []
     flux_in = 0.0
-    sides = {"left": (idx[:, 0], dy, dx[0], kxx[:, 0]),
-             "right": (idx[:, -1], dy, dx[-1], kxx[:, -1]),
-             "bottom": (idx[0, :], dx, dy[0], kyy[0, :]),
-             "top": (idx[-1, :], dx, dy[-1], kyy[-1, :])}
+    along_y = (grid.yc, grid.y_faces[0], grid.y_faces[-1])
+    along_x = (grid.xc, grid.x_faces[0], grid.x_faces[-1])
+    sides = {"left": (idx[:, 0], dy, dx[0], kxx[:, 0], along_y),
+             "right": (idx[:, -1], dy, dx[-1], kxx[:, -1], along_y),
+             "bottom": (idx[0, :], dx, dy[0], kyy[0, :], along_x),
+             "top": (idx[-1, :], dx, dy[-1], kyy[-1, :], along_x)}
     diag = np.zeros(n)
-    for side, (cells, area, h, k_nn) in sides.items():
+    for side, (cells, area, h, k_nn, along) in sides.items():
         bc = bcs[side]
-        if bc.kind == "temperature":
-            g = area / (0.5 * h / k_nn)
+        if bc.kind in ("temperature", "convective"):
+            g = area / (0.5 * h / k_nn)  # the half cell, wall to centre
+            if bc.kind == "convective":  # and the film 1/h in series: a h / (1 + h Δ/(2K))
+                film = bc.conductance_along(*along)
+                g = area * film / (1.0 + film * 0.5 * h / k_nn)
             diag[cells] += g
             source[cells] += g * bc.value
             b_cond.append(g)

@@ -1,9 +1,12 @@
-"""Files of an FVM run: series (CSV), profiles (JSON), temperature maps (PNG), VTK (meshio)."""
+"""Files of an FVM run: series (CSV), profiles (JSON), temperature maps (PNG), VTK (meshio):
+one ``.vtu`` per output time and the ``.pvd`` collection that ParaView opens as one
+time-dependent dataset."""
 from __future__ import annotations
 
 import json
 from pathlib import Path
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -22,9 +25,24 @@ def write_outputs(out: Path, grid: Grid, solver, times, mean_series, probe_serie
     files["profiles"] = str(out / "profiles.json")
     files["maps"] = [str(_map(out / f"temperature_{t:g}s.png", grid, snap, t))
                      for t, snap in sorted(snapshots.items())]
-    files["vtk"] = [str(_vtk(out / f"temperature_{t:g}s.vtu", grid, snap, solver, micro))
-                    for t, snap in sorted(snapshots.items())]
+    vtk = {t: _vtk(out / f"temperature_{t:g}s.vtu", grid, snap, solver, micro)
+           for t, snap in sorted(snapshots.items())}
+    files["vtk"] = [str(path) for path in vtk.values()]
+    files["pvd"] = str(write_pvd(out / "temperature.pvd", vtk))
     return files
+
+
+def write_pvd(path: Path, datasets: dict[float, Path]) -> Path:
+    """A ParaView collection (``.pvd``) of ``datasets`` ({time in s: .vtu file}), each named
+    relative to ``path``'s folder, so the folder can be moved as a whole."""
+    entries = "".join(
+        f'    <DataSet timestep="{float(t)!r}" group="" part="0" '
+        f'file={quoteattr(Path(f).relative_to(path.parent).as_posix())}/>\n'
+        for t, f in sorted(datasets.items()))
+    path.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" '
+                    'byte_order="LittleEndian">\n  <Collection>\n' + entries
+                    + "  </Collection>\n</VTKFile>\n")
+    return path
 
 
 def _map(path: Path, grid: Grid, temperature: np.ndarray, t: float) -> Path:

@@ -4,12 +4,19 @@ scene's fields and conductivity provider on the grid (running it: :mod:`.simulat
 A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.toml``)::
 
     [domain]    lx = 2.5384, ly = 0.5077           # m
-    [grid]      nx = 80, ny = 16                   # optional grading_x, grading_y (cell ratio)
+    [grid]      nx = 80, ny = 16                   # optional grading_x, grading_y (cell ratio),
+                grade = {side = "bottom", first = 0.002, ratio = 1.2}   # or a wall layer
     [material]  density = 2650, heat_capacity = 100, conductivity = 100   # particle ρs, cps, k
     [microstructure]                               # η and fabric per cell, one of:
         kind = "uniform"     porosity = 0.13, fabric = 0.0 (f) or [Fxx, Fyy, Fxy]
         kind = "subregions"  porosity = [[...], ...] rows bottom to top, fabric likewise
         kind = "file"        path = "micro.npz" (arrays porosity [ny, nx], fabric [ny, nx(, 3)])
+        stress = [σxx, σyy, σxy]   optional, Pa, compression positive, in the fabric's axes
+                             (or per sub-region [[[...]]], or a file's array stress [ny, nx,
+                             3]): a surrogate of the stress needs it (issue 21)
+        coordination = z     optional, contacts per disk (z = 2 n_c / n_d, ≥ 0): a number,
+                             per sub-region [[...]], or a file's array coordination [ny, nx];
+                             a surrogate with a coordination column needs it
     [conductivity]                                  # the provider
         provider = "field"   kxx, kyy, kxy: numbers, or per sub-region [[...]], or
                              path = "k.npz" with arrays kxx, kyy, kxy [ny, nx]
@@ -18,7 +25,8 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
                              default) | "reject" | "extrapolate" (outside the validity region)
         provider = "http"    the inference service: url = "http://127.0.0.1:8000" (or
                              $GRAINHEAT_URL; token from $GRAINHEAT_API_TOKEN), outside = …
-    [boundary.bottom] kind = "temperature", value = 100.0     # or "flux" (W/m²), "insulated"
+    [boundary.bottom] kind = "temperature", value = 100.0     # or "flux" (W/m²), "insulated", or
+    [boundary.top]    kind = "convective", value = 20.0, h = 25.0  # T∞ (K) behind h (W/(m²K))
     [initial]   temperature = 0.0                  # K
     [time]      dt = 1.0, end = 5000.0, scheme = "euler"      # or "crank-nicolson", "bdf2"
     [output]    times = [500, 1000, 2000, 5000]    # maps, profiles and VTK at these times
@@ -33,6 +41,31 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
                                                     # cells whose η or F moved by > tolerance
 
 Sides not given are insulated.
+
+A ``convective`` side is the Robin condition −(K∇T)·n = h (T_w − T∞): heat leaves through a
+surface conductance h (W/(m²K), ≥ 0; 0 is insulated) to a fixed T∞ = ``value``. It is also
+the kind for a temperature held behind a contact resistance R (m²K/W): h = 1/R. In the FVM the
+film and the half cell from the wall to the centre are in series, a face of area a conducting
+a / (1/h + Δ/(2 K_nn)) (:mod:`.operators`). ``h`` is a number or a list along the side
+(increasing x on bottom and top, increasing y on left and right): m values split the side
+into m equal segments, like sub-region columns, and each boundary cell takes the value of the
+segment that holds its centre (so 10 values on the 80-cell bottom give 8 cells each; on a
+uniform grid one value per boundary cell is one per cell).
+
+``grade`` (a table, or a list of them, at most one side per axis and not on an axis that
+grading_x or grading_y grades) puts a wall layer at a side, to resolve the √(αt) boundary
+layer of the first seconds next to a held or convective wall: the cell at ``side`` is
+``first`` m, each next one ``ratio`` (> 1, default 1.2) times the last, until the remaining
+cells fill the rest of the axis evenly (never larger than the next graded cell would be;
+:func:`.grid.wall_layer`). The cell count stays nx × ny. ``first`` must be below the uniform
+cell, and the graded cells must reach across the axis (else a larger ratio). Sub-region
+tables and per-side lists map onto graded cells by the cells' centres: a cell takes the
+sub-region (or segment) that holds its centre, so a cell that straddles a sub-region border
+takes one side's value whole. With ``span`` (m) and ``cells`` the layer fills only that
+length from the side with that many cells and the other cells split the rest evenly
+(``grade = {side = "bottom", first = 0.008, ratio = 1.4, span = 0.1269, cells = 7}``; the
+validation scene picks them with :func:`.grid.aligned_wall_layer` so that the layer replaces
+whole cells of its uniform grid).
 """
 from __future__ import annotations
 
@@ -48,7 +81,7 @@ from grainheat.services.contracts.limits import MAX_CELLS, MAX_MEMORY_GIB, MAX_S
 from grainheat.services.toml_config import load_toml_model
 
 from .coupling import FieldProvider, HttpProvider, Microstructure, OnnxProvider
-from .grid import Grid
+from .grid import Grid, wall_layer
 
 Table = list[list[float]]
 
@@ -98,11 +131,74 @@ class DomainSpec(_Strict):
     ly: float = Field(ge=LENGTH_M[0], le=LENGTH_M[1], description="height, m")
 
 
+class GradeSpec(_Strict):
+    """Cells graded geometrically toward one side (:func:`..grid.wall_layer`)."""
+
+    side: Literal["left", "right", "bottom", "top"]
+    first: float = Field(ge=LENGTH_M[0], le=LENGTH_M[1], description="the cell at the side, m")
+    ratio: float = Field(1.2, gt=1.0, le=2.0, description="growth of consecutive cells")
+    span: float | None = Field(None, gt=0, description="m: the layer fills only this length "
+                                                       "from the side, with `cells` cells; "
+                                                       "the rest of the axis is uniform")
+    cells: int | None = Field(None, ge=1, description="with span: the layer's cells")
+
+    @model_validator(mode="after")
+    def _span_with_cells(self):
+        if (self.span is None) != (self.cells is None):
+            raise ValueError("grade: span and cells go together")
+        return self
+
+    def widths(self, length: float, n: int) -> np.ndarray:
+        """The n cell widths (m) along the axis from this side (ValueError where they do
+        not fit): :func:`..grid.wall_layer` over the whole axis, or over ``span`` with
+        ``cells`` cells and the other n − cells uniform over the rest."""
+        if self.span is None:
+            return wall_layer(length, n, self.first, self.ratio)
+        assert self.cells is not None  # _span_with_cells
+        if not (self.span < length and self.cells < n):
+            raise ValueError(f"span {self.span:g} m with {self.cells} cells must leave part "
+                             f"of the {length:g} m and of the {n} cells")
+        return np.concatenate([wall_layer(self.span, self.cells, self.first, self.ratio),
+                               np.full(n - self.cells, (length - self.span)
+                                       / (n - self.cells))])
+
+
 class GridSpec(_Strict):
     nx: int = Field(ge=1, le=4096)
     ny: int = Field(ge=1, le=4096)
     grading_x: float = Field(1.0, ge=0.5, le=2.0, description="ratio of consecutive cell widths")
     grading_y: float = Field(1.0, ge=0.5, le=2.0)
+    grade: GradeSpec | list[GradeSpec] = Field([], description="wall layers, one per axis")
+
+    @model_validator(mode="after")
+    def _one_grading_per_axis(self):
+        axes = [("x" if g.side in ("left", "right") else "y") for g in self.grades()]
+        if len(set(axes)) < len(axes):
+            raise ValueError(f"grade: at most one side per axis, got {axes}")
+        for axis in axes:
+            if getattr(self, f"grading_{axis}") != 1.0:
+                raise ValueError(f"grade: the {axis} axis is graded by grading_{axis} "
+                                 "already; give one of the two")
+        return self
+
+    def grades(self) -> list[GradeSpec]:
+        return self.grade if isinstance(self.grade, list) else [self.grade]
+
+    def build(self, lx: float, ly: float) -> Grid:
+        """The grid on [0, lx] × [0, ly] (ValueError where a wall layer does not fit)."""
+        grid = Grid.graded(lx, ly, self.nx, self.ny, self.grading_x, self.grading_y)
+        dx, dy = grid.dx, grid.dy
+        for g in self.grades():
+            length, n = (lx, self.nx) if g.side in ("left", "right") else (ly, self.ny)
+            try:
+                widths = g.widths(length, n)
+            except ValueError as err:
+                raise ValueError(f"grade ({g.side}): {err}") from None
+            if g.side in ("left", "right"):
+                dx = widths if g.side == "left" else widths[::-1]
+            else:
+                dy = widths if g.side == "bottom" else widths[::-1]
+        return Grid.from_widths(dx, dy)
 
 
 class MaterialSpec(_Strict):
@@ -116,6 +212,16 @@ class MicrostructureSpec(_Strict):
     kind: Literal["uniform", "subregions", "file"] = "uniform"
     porosity: float | Table | None = None
     fabric: float | list[float] | Table | list[Table] | None = 0.0
+    stress: list[float] | list[list[list[float]]] | None = Field(
+        None, description="the stress [σxx, σyy, σxy], Pa, compression positive, in the "
+                          "fabric's axes, for a surrogate whose inputs derive from it: one "
+                          "for all cells or a table [rows][columns][3] of sub-regions "
+                          "(kind = 'file': an array stress [ny, nx, 3] in the file instead)")
+    coordination: float | Table | None = Field(
+        None, description="the coordination z = 2 n_c / n_d (contacts per disk, ≥ 0), for a "
+                          "surrogate with a coordination column: one for all cells or a "
+                          "table [rows][columns] of sub-regions (kind = 'file': an array "
+                          "coordination [ny, nx] in the file instead)")
     path: str | None = None
 
     @model_validator(mode="after")
@@ -128,7 +234,33 @@ class MicrostructureSpec(_Strict):
             raise ValueError("porosity: kind = 'subregions' needs a table [rows][columns]")
         _table(self.porosity, "porosity", 0.0, 1.0)
         _table(self.fabric, "fabric", -1.0, 1.0)  # f, or Fxx, Fyy in [0, 1] and |Fxy| <= 1/2
+        _stress_rows(self.stress)
+        if isinstance(self.coordination, list) and not self.coordination:
+            raise ValueError("coordination: a number or a table [rows][columns], got []")
+        _table(self.coordination, "coordination", 0.0, COORDINATION_MAX)
         return self
+
+
+COORDINATION_MAX = 1e3  # contacts per disk: any finite count a packing can have, not nan/inf
+
+
+def _stress_rows(value) -> None:
+    """A stress [σxx, σyy, σxy] or a rectangular table [rows][columns][3] of them, each with
+    a mean stress (σxx + σyy)/2 > 0 Pa."""
+    if value is None:
+        return
+    if not value:
+        raise ValueError("stress: [σxx, σyy, σxy] (Pa) or a table of them, got []")
+    table = value if isinstance(value[0], list) else [[value]]
+    if not all(isinstance(r, list) and r for r in table) or len({len(r) for r in table}) > 1:
+        raise ValueError("stress: a table needs non-empty rows of one length")
+    for r in table:
+        for cell in r:
+            if len(cell) != 3:
+                raise ValueError(f"stress: each entry is [σxx, σyy, σxy] (Pa), got {cell!r}")
+            if not cell[0] + cell[1] > 0:
+                raise ValueError(f"stress: the mean stress (σxx + σyy)/2 must be > 0 Pa "
+                                 f"(compression positive), got {cell!r}")
 
 
 class ScheduleEntry(MicrostructureSpec):
@@ -194,9 +326,14 @@ def check_url(url: str, name: str) -> None:
         raise ValueError(f"{name}: port 0 in {url!r}")
 
 
+SURFACE_CONDUCTANCE = 1e9  # W/(m²K): h above this is a fixed temperature (1/h ≪ any cell's)
+
+
 class BoundarySpec(_Strict):
-    kind: Literal["temperature", "flux", "insulated"] = "insulated"
+    kind: Literal["temperature", "convective", "flux", "insulated"] = "insulated"
     value: float = 0.0
+    h: float | list[float] | None = Field(None, description="convective: W/(m²K), a number "
+                                                            "or a list along the side")
 
     @model_validator(mode="after")
     def _physical(self):
@@ -204,6 +341,13 @@ class BoundarySpec(_Strict):
         if abs(self.value) > limit:
             raise ValueError(f"value: |{self.value:g}| is beyond {limit:g} "
                              f"({'W/m²' if self.kind == 'flux' else 'K'})")
+        if self.kind != "convective":
+            if self.h is not None:
+                raise ValueError(f"h: only a convective side has one (kind = {self.kind!r})")
+            return self
+        if self.h is None or self.h == []:
+            raise ValueError("h: a convective side needs its surface conductance, W/(m²K)")
+        _table(self.h, "h", 0.0, SURFACE_CONDUCTANCE)
         return self
 
 
@@ -292,6 +436,13 @@ class Scene(_Strict):
             if abs(steps - round(steps)) > 1e-9 * steps:
                 raise ValueError(f"evolution.every: {self.evolution.every:g} s must be a "
                                  f"multiple of dt = {t.dt:g} s")
+        return self
+
+    @model_validator(mode="after")
+    def _grid_fits(self):
+        """A wall layer (grid.grade) must fit its side of the domain."""
+        if self.grid.grade:
+            self.grid.build(self.domain.lx, self.domain.ly)
         return self
 
     @model_validator(mode="after")
@@ -395,11 +546,29 @@ def _load_npz(path: Path, keys: tuple[str, ...], grid: Grid) -> dict:
     return out
 
 
+def _has_array(path: Path, key: str) -> bool:
+    try:
+        with np.load(path) as data:
+            return key in data
+    except (OSError, ValueError) as err:
+        raise SceneError(f"{path}: cannot read arrays: {err}") from None
+
+
 def microstructure_of(spec: MicrostructureSpec, grid: Grid, k: float, base: Path) -> Microstructure:
+    stress = None if spec.stress is None else np.asarray(spec.stress, float)
+    if stress is not None and stress.ndim == 3:  # per sub-region
+        stress = _regions_to_cells(stress, grid, "stress")
+    z = None if spec.coordination is None else np.asarray(spec.coordination, float)
+    if z is not None and z.ndim == 2:  # per sub-region
+        z = _regions_to_cells(z, grid, "coordination")
     if spec.kind == "file":
         assert spec.path is not None  # MicrostructureSpec requires it for kind = "file"
         arrays = _load_npz(base / spec.path, ("porosity", "fabric"), grid)
         porosity, fabric = arrays["porosity"], arrays["fabric"]
+        if stress is None and _has_array(base / spec.path, "stress"):
+            stress = _load_npz(base / spec.path, ("stress",), grid)["stress"]
+        if z is None and _has_array(base / spec.path, "coordination"):
+            z = _load_npz(base / spec.path, ("coordination",), grid)["coordination"]
     elif spec.kind == "uniform":
         porosity, fabric = spec.porosity, spec.fabric
     else:
@@ -407,7 +576,7 @@ def microstructure_of(spec: MicrostructureSpec, grid: Grid, k: float, base: Path
         fab = np.asarray(spec.fabric, float)
         fabric = fab if fab.ndim <= 1 else _regions_to_cells(fab, grid, "fabric")
     try:
-        return Microstructure.build(grid.n, porosity, fabric, k)
+        return Microstructure.build(grid.n, porosity, fabric, k, stress, z)
     except ValueError as err:
         raise SceneError(f"microstructure: {err}") from None
 

@@ -12,7 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .coupling import Microstructure, OnlineCoupling, OutsideValidity, ValidityWatch
+from .coupling import (
+    Microstructure,
+    MissingInput,
+    OnlineCoupling,
+    OutsideValidity,
+    ValidityWatch,
+)
 from .grid import Grid
 from .maximum_principle import maximum_principle
 from .operators import SIDES, BoundaryCondition
@@ -87,6 +93,12 @@ def _events(scene: Scene, grid: Grid, base: Path) -> list[_Event]:
     evo = scene.evolution
     keys = [m.time for m in evo.maps]
     frames = [microstructure_of(m, grid, k, base) for m in evo.maps]
+    if len({f.stress is None for f in frames}) > 1:
+        raise SceneError("evolution.maps: give the stress in every map or in none "
+                         "(microstructure.stress)")
+    if len({f.coordination is None for f in frames}) > 1:
+        raise SceneError("evolution.maps: give the coordination in every map or in none "
+                         "(microstructure.coordination)")
 
     def at(t: float) -> Microstructure:
         i = int(np.searchsorted(keys, t, side="right")) - 1
@@ -94,13 +106,33 @@ def _events(scene: Scene, grid: Grid, base: Path) -> list[_Event]:
             return frames[-1]
         w = (t - keys[i]) / (keys[i + 1] - keys[i])
         a, b = frames[i], frames[i + 1]
+        stress = None if a.stress is None or b.stress is None \
+            else (1 - w) * a.stress + w * b.stress  # p > 0 at both ends: so between
+        z = None if a.coordination is None or b.coordination is None \
+            else (1 - w) * a.coordination + w * b.coordination  # ≥ 0 at both ends: so between
         return Microstructure((1 - w) * a.porosity + w * b.porosity,
                               (1 - w) * a.fabric + w * b.fabric,
-                              (1 - w) * a.conductivity + w * b.conductivity)
+                              (1 - w) * a.conductivity + w * b.conductivity, stress, z)
 
     count = int(np.floor(scene.time.end / evo.every + 1e-9))
     times = [i * evo.every for i in range(count + 1) if i * evo.every < scene.time.end]
     return [_Event(t, partial(at, t)) for t in times]
+
+
+def conductivity_used(start: np.ndarray, end: np.ndarray) -> dict:
+    """The K the cells used, W/(m·K): min, mean and max of Kxx, Kyy, Kxy over the cells at
+    the start and, where an online update changed it, at the end (``start``, ``end``: [n, 3]
+    or [3])."""
+
+    def ranges(k: np.ndarray) -> dict:
+        k = np.atleast_2d(k)
+        return {name: {"min": float(k[:, c].min()), "mean": float(k[:, c].mean()),
+                       "max": float(k[:, c].max())} for c, name in enumerate(("kxx", "kyy", "kxy"))}
+
+    report = {"start": ranges(start)}
+    if np.shape(start) != np.shape(end) or not np.array_equal(start, end):
+        report["end"] = ranges(end)
+    return report
 
 
 def _update_costs(entries: list[dict]) -> dict:
@@ -188,8 +220,7 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
     ``snapshots`` ({output time: T per cell, K}).
     """
     t_start = time.perf_counter()
-    g = scene.grid
-    grid = Grid.graded(scene.domain.lx, scene.domain.ly, g.nx, g.ny, g.grading_x, g.grading_y)
+    grid = scene.grid.build(scene.domain.lx, scene.domain.ly)
     mat = scene.material
     events = _events(scene, grid, base)
     if scene.microstructure is None:  # an evolution: its t = 0 map
@@ -208,7 +239,10 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                                     dt=scene.time.dt, scheme=scene.time.scheme)
     except OutsideValidity as err:
         raise _refusal(err, grid) from None
+    except MissingInput as err:  # names microstructure.stress or .coordination
+        raise SceneError(str(err)) from None
     solver = loop.solver
+    k_start = np.array(solver.conductivity, dtype=float, copy=True)
     probes = {p.name: grid.nearest_cell(p.x, p.y) for p in scene.probes}
     cells = np.array(list(probes.values()), dtype=np.int64)
     diagonal = not np.any(solver.conductivity[:, 2])
@@ -222,6 +256,8 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
                         factorize=not adaptive)
         except OutsideValidity as err:
             raise _refusal(err, grid, event.time) from None
+        except MissingInput as err:
+            raise SceneError(f"{err} (at t = {event.time:g} s)") from None
         diagonal = diagonal and not np.any(solver.conductivity[:, 2])
 
     if adaptive:
@@ -260,6 +296,7 @@ def run_scene(scene: Scene, base: Path, out: Path | None = None, progress=None,
         "scheme": f"adaptive, {scene.time.tolerance:g} K" if adaptive else scene.time.scheme,
         "stepping": counts,
         "maximum_principle": bounded,
+        "conductivity_w_per_m_k": conductivity_used(k_start, solver.conductivity),
         "final_mean_temperature_k": float(mean_series[-1]),
         "mean_temperature_k": {f"{t:g}": float(mean_series[at[t]])
                                for t in scene.output["times"]},

@@ -27,9 +27,14 @@ COLUMNS, ROWS = 10, 2
 def register(scene_sub: argparse._SubParsersAction) -> None:
     p = scene_sub.add_parser("bed-map", help="a 10 × 2 sub-region bed from the database, FVM "
                                              "with direct K and with K from the service")
-    p.add_argument("--db", type=Path, default=None)
-    p.add_argument("--model", type=Path, default=None)
-    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--db", type=Path, default=None,
+                   help="the database the RVEs are picked from (default: $GRAINHEAT_DB or the "
+                        "shipped one)")
+    p.add_argument("--model", type=Path, default=None,
+                   help="the .onnx the service serves for the run with ML (default: the "
+                        "database's newest model, else the shipped one)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for the two FVM runs' files (without_ml/, with_ml/)")
     add_json_flag(p)
     p.set_defaults(func=cmd_bed_map)
 
@@ -77,6 +82,15 @@ def cmd_bed_map(args: argparse.Namespace) -> dict:
     with Store(db) as store:
         data = dataset(store, "rot90")
         k = store.material_conductivity()
+        # the method's grid only (the paper campaign, where the database has it): the turning
+        # paths are there for the state-aware surrogate, whose stress an invented map of
+        # (η, f) does not say; the (η, f) model is compared with the RVEs it can know
+        paper = {r["key"] for r in store.results() if r["campaign"] == "paper"}
+    if paper:
+        import numpy as np  # noqa: PLC0415 (start-up of --help)
+
+        keep = np.isin(data["key"], sorted(paper))
+        data = {c: v[keep] for c, v in data.items()}
     pick = pick_rves(data, *target_map())
     micro = MicrostructureSpec(kind="subregions", porosity=pick["porosity"].tolist(),
                                fabric=pick["f"].tolist())

@@ -25,10 +25,12 @@ def register(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
         dest="scene_command", required=True, metavar="SCENE")
     p = scene.add_parser("uniform-bed", help="one RVE's K (directly homogenized) heats the "
                                              "validation box (80 × 16 FVM, 5000 s)")
-    p.add_argument("--particles", type=int, default=500)
-    p.add_argument("--porosity", type=float, default=0.13)
-    p.add_argument("--ratio", type=float, default=1.0)
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--particles", type=int, default=500, help="disks in the RVE")
+    p.add_argument("--porosity", type=float, default=0.13,
+                   help="target porosity in the hull of the considered contacts")
+    p.add_argument("--ratio", type=float, default=1.0,
+                   help="horizontal/vertical wall speed ratio: 1 isotropic, 0 horizontal only")
+    p.add_argument("--seed", type=int, default=1, help="seed of the radii and the layout")
     p.add_argument("--out", type=Path, default=None, help="folder for the RVE and FVM files")
     add_json_flag(p)
     p.set_defaults(func=cmd_uniform_bed)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +52,8 @@ CANDIDATES = {
     "η, f, s (window)": (("porosity", "f", "stress_anisotropy"), "window", 1),
     "η, f, s, ln p (window)": (STATE, "window", 1),
     "η, f, s, ln p (window, ensemble of 5)": (STATE, "window", 5),
+    "η, f, s, ln p, z (window)": (STATE + ("coordination",), "window", 1),
+    "η, f, s, ln p, z (window, ensemble of 5)": (STATE + ("coordination",), "window", 5),
 }
 
 
@@ -67,7 +70,8 @@ def subregion_inputs(packing: Packing) -> dict:
         log_mean = np.where(mean > 0, np.log(mean), np.nan)
     return {"porosity": maps.porosity.ravel(), "f": maps.scalar_fabric.ravel(),
             "stress_anisotropy": maps.stress_anisotropy.ravel(),
-            "log_mean_stress": log_mean.ravel()}
+            "log_mean_stress": log_mean.ravel(),
+            "coordination": maps.coordination.ravel()}
 
 
 def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: int = 5000,
@@ -110,7 +114,7 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
                 return predict(net, x)
         r2 = r_squared(split.y_test, model(split.x_test))
         r2_val = r_squared(split.y_val, model(split.x_val))
-        row = {"inputs": name, "columns": list(inputs), "homogenization": rule,
+        row: dict[str, Any] = {"inputs": name, "columns": list(inputs), "homogenization": rule,
                "members": members, "test_rves": int(len(set(split.keys_test.tolist()))),
                "r2_test_kxx": float(r2[0]), "r2_test_kyy": float(r2[1]),
                "r2_validation_kxx": float(r2_val[0]), "r2_validation_kyy": float(r2_val[1]),

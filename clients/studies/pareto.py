@@ -15,7 +15,9 @@ by its cost:
 Stages (``stages`` in the answer; ``points`` holds them all):
 
 - ``fvm``: grids 40 × 8 … 320 × 64, Euler and BDF2 at fixed dt, the error-controlled steps,
-  K direct and from the ANN;
+  K direct and from the ANN, with the heated wall held (the method); and the issue-22
+  variants: the 80 × 16 grid with a wall layer of cells at the heated wall, the wall layer's
+  contact resistance, and both, so the front shows what each buys;
 - ``surrogate``: K direct, from the ANN, the Delaunay piecewise-linear interpolant and the
   quadratic polynomial of the shipped database;
 - ``rve`` (not with ``quick``): a small campaign per RVE size and protocol (the method's wall
@@ -41,6 +43,8 @@ from grainheat.clients.fvm.scene import ConductivitySpec, load_scene
 from grainheat.clients.fvm.simulation import run_scene
 from grainheat.clients.scenes.validation.scene import (
     BASE_SCENE,
+    GRADE_FIRST,
+    GRADE_RATIO,
     TEMPERATURE_SCALE,
     ValidationSettings,
     compare,
@@ -71,19 +75,36 @@ from grainheat.services.worker.campaign import Campaign, Count
 from grainheat.services.worker.coordinator import run_campaign
 
 Setting = tuple[str, dict[str, Any]]
-FVM_QUICK: list[Setting] = [("40 × 8, Euler dt = 1 s", {"nx": 40, "ny": 8}),
-                            ("80 × 16, Euler dt = 1 s", {}),
-                            ("80 × 16, adaptive 0.1 K", {"fvm_tolerance": 0.1})]
+# the method's grid and wall: uniform cells, the heated wall held at 100 K (issue 22 added a
+# wall layer of cells and the wall layer's contact resistance, validate's default; the
+# settings below name them where they are on)
+METHOD = {"grade_first": None, "wall_resistance": False}
+GRADED = {"grade_first": GRADE_FIRST, "grade_ratio": GRADE_RATIO}
+GRADED_LABEL = f"80 × 16 graded at the wall ({1e3 * GRADE_FIRST:g} mm × {GRADE_RATIO:g})"
+WALL_VARIANTS: list[tuple[str, dict[str, Any]]] = [
+    (GRADED_LABEL, {**GRADED, "wall_resistance": False}),
+    ("80 × 16, wall R", {"grade_first": None, "wall_resistance": True}),
+    (GRADED_LABEL + ", wall R", {**GRADED, "wall_resistance": True})]
+FVM_QUICK: list[Setting] = [("40 × 8, Euler dt = 1 s", {**METHOD, "nx": 40, "ny": 8}),
+                            ("80 × 16, Euler dt = 1 s", METHOD),
+                            ("80 × 16, adaptive 0.1 K", {**METHOD, "fvm_tolerance": 0.1}),
+                            (WALL_VARIANTS[2][0] + ", adaptive 0.1 K",
+                             {**WALL_VARIANTS[2][1], "fvm_tolerance": 0.1})]
 FVM_FULL: list[Setting] = [
-    *[(f"{nx} × {ny}, Euler dt = 1 s", {"nx": nx, "ny": ny})
+    *[(f"{nx} × {ny}, Euler dt = 1 s", {**METHOD, "nx": nx, "ny": ny})
       for nx, ny in ((40, 8), (80, 16), (160, 32), (320, 64))],
-    *[(f"80 × 16, {scheme} dt = {dt:g} s", {"fvm_dt": dt, "fvm_scheme": scheme.lower()})
+    *[(f"80 × 16, {scheme} dt = {dt:g} s",
+       {**METHOD, "fvm_dt": dt, "fvm_scheme": scheme.lower()})
       for scheme in ("Euler", "BDF2") for dt in (5.0, 20.0, 100.0)],
-    ("80 × 16, BDF2 dt = 1 s", {"fvm_scheme": "bdf2"}),
-    *[(f"80 × 16, adaptive {tol:g} K", {"fvm_tolerance": tol}) for tol in (0.3, 0.1, 0.03)]]
-SURROGATE_FVM_QUICK: list[Setting] = [("80 × 16, Euler dt = 1 s", {})]
+    ("80 × 16, BDF2 dt = 1 s", {**METHOD, "fvm_scheme": "bdf2"}),
+    *[(f"80 × 16, adaptive {tol:g} K", {**METHOD, "fvm_tolerance": tol})
+      for tol in (0.3, 0.1, 0.03)],
+    *[(f"{label}, {how}", {**variant, **stepping}) for label, variant in WALL_VARIANTS
+      for how, stepping in (("Euler dt = 1 s", {}), ("adaptive 0.1 K", {"fvm_tolerance": 0.1}))]]
+SURROGATE_FVM_QUICK: list[Setting] = [("80 × 16, Euler dt = 1 s", METHOD)]
 SURROGATE_FVM_FULL: list[Setting] = [*SURROGATE_FVM_QUICK,
-                                     ("80 × 16, adaptive 0.1 K", {"fvm_tolerance": 0.1})]
+                                     ("80 × 16, adaptive 0.1 K",
+                                      {**METHOD, "fvm_tolerance": 0.1})]
 SURROGATES = ("direct", "ann", "delaunay", "quadratic")
 RVE_SIZES = (200, 500, 1000)
 RVE_PROTOCOLS = ("method", "fast")  # the method's wall speed all the way; the fast approach
@@ -165,7 +186,8 @@ class Scorer:
         self.references: dict[tuple, Any] = {}
 
     def reference(self, settings):
-        key = (settings.nx, settings.ny)
+        key = (settings.nx, settings.ny, settings.grade_first, settings.grade_ratio,
+               settings.wall_resistance, settings.wall_rule)
         if key not in self.references:
             self.references[key] = dem_reference(self.packing, settings)
         return self.references[key]
@@ -179,7 +201,9 @@ class Scorer:
             walls.append(run["wall_time_s"])
         run["wall_time_s"] = float(np.median(walls))
         errors = compare(self.packing, reference, run, settings)["errors"]
-        return {"grid": {"nx": reference.settings.nx, "ny": reference.settings.ny},
+        return {"grid": {"nx": reference.settings.nx, "ny": reference.settings.ny,
+                         "cells_y": reference.grid.ny,
+                         "wall_resistance": settings.wall_resistance},
                 "scheme": run["scheme"], "steps": run["stepping"]["steps"],
                 "error_a": errors["A"], "error_b": errors["B"], "error_mean": errors["mean"],
                 "error_max": max(errors["A"], errors["B"], errors["mean"]),
@@ -242,8 +266,8 @@ def _fvm_and_surrogate_stages(scorer: Scorer, model: Path, db: Path, quick: bool
 
 def _rve_stage(scorer: Scorer, progress, workers: int = 2) -> tuple[list[dict], list[dict]]:
     """A small campaign per RVE size and protocol, its ANN and quadratic, on 80 × 16 cells
-    with implicit Euler at dt = 1 s (the method's FVM)."""
-    settings = ValidationSettings(checks=False)
+    with implicit Euler at dt = 1 s (the method's FVM: uniform, the heated wall held)."""
+    settings = ValidationSettings(checks=False, **METHOD)
     packing = scorer.packing
     k = packing.spec.material.conductivity
     points, campaigns = [], []
@@ -305,7 +329,8 @@ def _dem_stage(packing, quick: bool, progress) -> dict:
     """The frozen network's steps and tolerances against the explicit pipe model of the
     coupled DEM, at the probe windows and for the mean of the 80 × 16 scene."""
     horizon = DEM_HORIZON[quick]
-    _, _, windows, cell_of_disk = probe_layout(packing, ValidationSettings(nx=80, ny=16))
+    _, _, windows, cell_of_disk = probe_layout(packing, ValidationSettings(nx=80, ny=16,
+                                                                           **METHOD))
     graph = heated_graph(packing, packing.spec.material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
     _, averages = _averages(graph, area, cell_of_disk, windows)

@@ -21,7 +21,15 @@ import numpy as np
 import pydantic_core
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-CARD_VERSION = 2
+CARD_VERSION = 2  # a card of an (η, f) model
+STATE_CARD_VERSION = 3  # a card whose inputs go beyond (η, f) (issue 21)
+# the input columns a card may name, in the order a card lists them: η and f first (the hull is
+# theirs), then any of the stress columns (what the service derives them from: its docs) and
+# the coordination z = 2 n_c / n_d (contacts per disk, ≥ 0, rotation-invariant; given as is)
+COLUMNS = ("porosity", "f", "stress_anisotropy", "log_mean_stress", "coordination")
+PLANE = ("porosity", "f")  # the columns of the hull; a card without "columns" has only these
+STRESS_COLUMNS = ("stress_anisotropy", "log_mean_stress")
+COORDINATION_COLUMN = "coordination"
 MAX_CARD_BYTES = 16 * 1024 * 1024  # a card is a few kB; its probes and hull a few hundred
 HEX64 = "^[0-9a-f]{64}$"
 REQUIRED = ("sha256", "card_sha256", "validity", "metrics", "dataset_sha256", "probes",
@@ -40,18 +48,24 @@ def sha256_file(path: Path) -> str:
 
 @dataclass(frozen=True)
 class ValidityRegion:
-    """The (η, f) region covered by the training data: a box and a convex hull (CCW)."""
+    """The region covered by the training data: the convex hull (CCW) of its (η, f) points and
+    a box per input column. A model of (η, f) only has a box of 2; one of d columns (η, f
+    first) a box of d, and a point is inside when its (η, f) is in the hull and each other
+    column within the box (:meth:`contains_inputs`)."""
 
-    box_min: np.ndarray  # [2]
-    box_max: np.ndarray  # [2]
-    hull: np.ndarray  # [k, 2], counter-clockwise
+    box_min: np.ndarray  # [d]
+    box_max: np.ndarray  # [d]
+    hull: np.ndarray  # [k, 2], counter-clockwise, of (η, f)
 
     @classmethod
     def from_points(cls, points: np.ndarray) -> ValidityRegion:
+        """The region of training inputs ``points`` [m, d] (η, f first): the hull of their
+        (η, f), the box of every column."""
         from scipy.spatial import ConvexHull  # noqa: PLC0415 (start-up of serve: ~0.2 s; only training builds a hull)
 
         points = np.asarray(points, dtype=float)
-        hull = points[ConvexHull(points).vertices]
+        plane = points[:, :2]
+        hull = plane[ConvexHull(plane).vertices]
         return cls(points.min(axis=0), points.max(axis=0), hull)
 
     @classmethod
@@ -75,9 +89,34 @@ class ValidityRegion:
                                  f"(signed area {area:.3g})")
         return region
 
-    def to_json(self) -> dict:
+    def to_json(self, columns=PLANE) -> dict:
         return {"box_min": self.box_min.tolist(), "box_max": self.box_max.tolist(),
-                "hull": self.hull.tolist(), "inputs": ["porosity", "f"]}
+                "hull": self.hull.tolist(), "inputs": list(columns)}
+
+    @property
+    def dimensions(self) -> int:
+        """d, the number of input columns the box covers."""
+        return int(np.size(self.box_min))
+
+    def contains_inputs(self, x: np.ndarray, tolerance: float = 1e-12) -> np.ndarray:
+        """Bool [m] for network inputs x [m, d]: (η, f) in the hull (:meth:`contains`) and
+        every other column in [box_min, box_max] (edges included)."""
+        x = np.asarray(x, dtype=float).reshape(-1, self.dimensions)
+        inside = self.contains(x[:, :2], tolerance)
+        if x.shape[1] > 2:
+            lo, hi = self.box_min[2:], self.box_max[2:]
+            inside &= np.all((x[:, 2:] >= lo) & (x[:, 2:] <= hi), axis=1)
+        return inside
+
+    def clamped(self, x: np.ndarray) -> np.ndarray:
+        """Network inputs x [m, d] moved into the region: (η, f) projected onto the hull
+        (:meth:`project`), every other column clipped to the box; inside points unchanged."""
+        x = np.asarray(x, dtype=float).reshape(-1, self.dimensions)
+        out = np.empty_like(x)
+        out[:, :2] = self.project(x[:, :2])
+        if x.shape[1] > 2:
+            out[:, 2:] = np.clip(x[:, 2:], self.box_min[2:], self.box_max[2:])
+        return out
 
     @cached_property
     def _half_planes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -119,12 +158,22 @@ class ValidityRegion:
 
 
 def probe_inputs(region: ValidityRegion, interior: int = 12) -> np.ndarray:
-    """(η, f) points a loader evaluates [m, 2]: the hull's vertices and ``interior`` points
-    on the segments from the centroid to them (deterministic)."""
+    """Points a loader evaluates [m, d]: (η, f) at the hull's vertices and ``interior``
+    points on the segments from the centroid to them (deterministic); for a region of more
+    columns, each of those at the quarter, middle and three quarters of every other
+    column's box (3^(d−2) rows per (η, f) point)."""
     hull = region.hull
     centre = hull.mean(axis=0)
     picks = hull[np.linspace(0, len(hull) - 1, min(interior, len(hull))).astype(int)]
-    return np.vstack([hull, 0.5 * (picks + centre), centre[None]])
+    plane = np.vstack([hull, 0.5 * (picks + centre), centre[None]])
+    d = region.dimensions
+    if d <= 2:
+        return plane
+    low, high = np.asarray(region.box_min[2:], float), np.asarray(region.box_max[2:], float)
+    levels = np.array(np.meshgrid(*[[0.25, 0.5, 0.75]] * (d - 2), indexing="ij"))
+    other = low + levels.reshape(d - 2, -1).T * (high - low)
+    return np.hstack([np.repeat(plane, other.shape[0], axis=0),
+                      np.tile(other, (plane.shape[0], 1))])
 
 
 def card_digest(card: dict) -> str:
@@ -134,10 +183,21 @@ def card_digest(card: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def card_columns(card: dict) -> list:
+    """The network's input columns as the card names them (``inputs.columns``; a card
+    without them: η, f)."""
+    inputs = card.get("inputs")
+    columns = inputs.get("columns") if isinstance(inputs, dict) else None
+    return list(PLANE) if columns is None else columns
+
+
 def write_card(model_path: Path, card: dict) -> Path:
-    """Write ``<model>.card.json`` with the model file's sha256 and the card's digest."""
+    """Write ``<model>.card.json`` with the model file's sha256 and the card's digest; its
+    version is :data:`CARD_VERSION` for an (η, f) model, :data:`STATE_CARD_VERSION` for one
+    with more input columns."""
     model_path = Path(model_path)
-    card = {**card, "card_version": CARD_VERSION, "file": model_path.name,
+    version = CARD_VERSION if card_columns(card) == list(PLANE) else STATE_CARD_VERSION
+    card = {**card, "card_version": version, "file": model_path.name,
             "sha256": sha256_file(model_path)}
     card["card_sha256"] = card_digest(card)
     path = card_path(model_path)
@@ -206,13 +266,17 @@ class _Part(BaseModel):
     model_config = ConfigDict(strict=True, extra="allow", allow_inf_nan=False)
 
 
+_Row = list[float]  # one value per input column (checked against the columns' count)
+
+
 class _Inputs(_Part):
     name: str = Field(min_length=1, max_length=256)
+    columns: list[str] = Field(list(PLANE), min_length=2, max_length=len(COLUMNS))
 
 
 class _Validity(_Part):
-    box_min: _Point
-    box_max: _Point
+    box_min: _Row = Field(min_length=2, max_length=len(COLUMNS))
+    box_max: _Row = Field(min_length=2, max_length=len(COLUMNS))
     hull: list[_Point] = Field(max_length=10_000)
 
 
@@ -222,24 +286,31 @@ class _Tolerance(_Part):
 
 
 class _Probes(_Part):
-    points: list[_Point] = Field(max_length=10_000)
+    points: list[_Row] = Field(max_length=10_000)
     outputs: list[_Point] = Field(max_length=10_000)
     tolerance: _Tolerance
 
 
+class _Uncertainty(_Part):
+    output: str = Field(min_length=1, max_length=256)
+
+
 class ServingCard(_Part):
-    """The fields of a card that serving reads, typed (finite numbers, (η, f) pairs)."""
+    """The fields of a card that serving reads, typed (finite numbers, one value per input
+    column in the box and the probes, (η, f) pairs in the hull)."""
 
     sha256: str = Field(pattern=HEX64)
     card_sha256: str = Field(pattern=HEX64)
     inputs: _Inputs
     validity: _Validity
     probes: _Probes
+    uncertainty: _Uncertainty | None = None
 
 
 def check_card(card: dict, where: str = "card") -> ServingCard:
     """The card's serving fields, typed; :class:`ModelFileError` naming the first bad fields
-    (``validity.box_min: Tuple should have at least 2 items …``)."""
+    (``validity.box_min: List should have at least 2 items …``), an input column it does not
+    know (:data:`COLUMNS`), or a box or probe of another length than the columns."""
     try:  # JSON mode: strict types as written in the file (arrays for pairs)
         typed = ServingCard.model_validate_json(json.dumps(card))
     except ValidationError as err:
@@ -248,7 +319,25 @@ def check_card(card: dict, where: str = "card") -> ServingCard:
             field = ".".join(str(p) for p in e["loc"]) or "(card)"
             parts.append(f"{field}: {e['msg']}")
         raise ModelFileError(f"{where}: the card's " + "; ".join(parts)) from None
+    columns = typed.inputs.columns
+    unknown = [c for c in columns if c not in COLUMNS]
+    if unknown:
+        raise ModelFileError(f"{where}: the card's inputs.columns names {unknown}, which the "
+                             f"service does not know (it knows {list(COLUMNS)})")
+    if columns[:2] != list(PLANE) or len(set(columns)) != len(columns):
+        raise ModelFileError(f"{where}: the card's inputs.columns must start with "
+                             f"{list(PLANE)} (the hull's) and name each column once, got "
+                             f"{columns}")
+    d = len(columns)
     v = typed.validity
+    for name, row in (("validity.box_min", v.box_min), ("validity.box_max", v.box_max)):
+        if len(row) != d:
+            raise ModelFileError(f"{where}: the card's {name} has {len(row)} values for the "
+                                 f"{d} input columns {columns}")
+    lengths = {len(p) for p in typed.probes.points}
+    if lengths - {d}:
+        raise ModelFileError(f"{where}: the card's probes.points have {sorted(lengths)} "
+                             f"values each, not one per input column ({d}: {columns})")
     if not all(lo < hi for lo, hi in zip(v.box_min, v.box_max)):
         raise ModelFileError(f"{where}: the card's validity.box_min must be below box_max "
                              f"(got {list(v.box_min)} and {list(v.box_max)})")

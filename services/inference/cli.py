@@ -8,19 +8,32 @@ from __future__ import annotations
 
 import argparse
 import logging
+import time
 from pathlib import Path
 
 from pydantic import ValidationError
 
+from grainheat.services.cli_common import add_json_flag
 from grainheat.services.contracts.errors import ParameterError
 from grainheat.services.hangups import hold_hangups
 
 from .flags import TUNABLE  # plain data: no pydantic-settings at registration
 
+log = logging.getLogger(__name__)
+
+DESCRIPTION = """\
+Start the inference service (uvicorn) and serve until stopped (Ctrl-C or SIGTERM; SIGHUP
+reloads the model). The URL it listens on is logged on stderr once it is up.
+
+Every setting below is a flag here and an environment variable (GRAINHEAT_<NAME>); a flag
+wins over the environment, which wins over the default. The tokens come from the
+environment only (a flag would show in ps): GRAINHEAT_API_TOKEN, GRAINHEAT_ADMIN_TOKEN;
+any host but loopback needs GRAINHEAT_API_TOKEN."""
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("serve", help="the inference service (FastAPI + onnxruntime)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=DESCRIPTION)
     p.set_defaults(func=cmd_serve)
     p.add_argument("--model", type=Path, default=None,
                    help="the .onnx file (default: the newest model in the database, else the "
@@ -35,6 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
             p.add_argument(flag, type=kind, default=None, help=text)
+    add_json_flag(p, "at exit, print one JSON object on stdout (the URL it served on, the "
+                     "model, its sha256, the seconds served) and nothing else")
 
 
 def cmd_serve(args: argparse.Namespace) -> dict:
@@ -70,19 +85,54 @@ def cmd_serve(args: argparse.Namespace) -> dict:
     protocol = guarded_protocol(settings.header_timeout, settings.body_timeout,
                                 settings.max_header_bytes, settings.limit_concurrency,
                                 settings.limit_connections)
+    config = uvicorn.Config(create_app(settings, model, hangups), host=settings.host,
+                            port=settings.port, http=protocol,
+                            timeout_keep_alive=settings.keep_alive_timeout,
+                            timeout_graceful_shutdown=settings.graceful_timeout,
+                            log_level="warning", access_log=False)
+    server = _server_class()(config)
+    started = time.monotonic()
     try:
-        uvicorn.run(create_app(settings, model, hangups), host=settings.host,
-                    port=settings.port, http=protocol,
-                    timeout_keep_alive=settings.keep_alive_timeout,
-                    timeout_graceful_shutdown=settings.graceful_timeout,
-                    log_level="warning", access_log=False)
+        server.run()
+    except KeyboardInterrupt:  # a second Ctrl-C during shutdown
+        pass
     except SystemExit as stop:  # uvicorn's way to say it could not start (1 or 3)
         if stop.code:
-            raise RuntimeError(f"the server could not start on {settings.host}:"
-                               f"{settings.port} (uvicorn's message is above: the port in "
-                               "use, or an address not of this machine?)") from None
+            raise _not_started(settings) from None
         raise
-    return {}
+    if not server.started:
+        raise _not_started(settings)
+    return {"url": server.url, "model": str(settings.model_path), "sha256": model.card.get(
+        "sha256"), "served_s": round(time.monotonic() - started, 3)}
+
+
+def _not_started(settings) -> RuntimeError:
+    return RuntimeError(f"the server could not start on {settings.host}:{settings.port} "
+                        "(uvicorn's message is above: the port in use, or an address not of "
+                        "this machine?)")
+
+
+def _url(host: str, port: int) -> str:
+    return f"http://[{host}]:{port}" if ":" in host else f"http://{host}:{port}"
+
+
+def _server_class():
+    """uvicorn's Server that logs the URL it listens on (the bound port, so ``--port 0``
+    names the port the system chose) once the socket is open and the model loaded."""
+    import uvicorn  # the serve extra: imported when the command runs
+
+    class LoggedServer(uvicorn.Server):
+        url: str | None = None
+
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets)
+            if self.started:
+                host, port = self.servers[0].sockets[0].getsockname()[:2]
+                self.url = _url(self.config.host or host, port)
+                log.info("grainheat serve: listening on %s (docs at %s/docs; Ctrl-C stops)",
+                         self.url, self.url)
+
+    return LoggedServer
 
 
 SECRET_FIELDS = ("token", "admin_token", "GRAINHEAT_API_TOKEN")

@@ -1,5 +1,6 @@
-"""The two numba kernels around the network on the hot path (one pass over the batch each);
-their numpy references are ``ValidityRegion.contains`` and ``k·K̃`` (tests/inference)."""
+"""The numba kernels around the network on the hot path (one pass over the batch each); their
+numpy references are ``ValidityRegion.contains`` / ``contains_inputs``, the stress and
+coordination columns of docs/inference.md and ``k·K̃`` (tests/inference)."""
 from __future__ import annotations
 
 import numba
@@ -21,6 +22,59 @@ def pack_inputs(porosity: np.ndarray, f: np.ndarray, normal: np.ndarray, offset:
             if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:
                 ok = False
                 break
+        inside[i] = ok
+        if not ok:
+            outside += 1
+    return outside
+
+
+STRESS_ANISOTROPY, LOG_MEAN_STRESS, COORDINATION = 2, 3, 4  # their index in card.COLUMNS
+
+
+@numba.njit(cache=True, nogil=True)
+def pack_state(porosity: np.ndarray, f: np.ndarray, cos2: np.ndarray, sin2: np.ndarray,
+               stress: np.ndarray, coordination: np.ndarray, codes: np.ndarray,
+               normal: np.ndarray, offset: np.ndarray, low: np.ndarray, high: np.ndarray,
+               x: np.ndarray, inside: np.ndarray) -> int:
+    """Fill the network's float32 input x [n, d] of a model whose columns go beyond (η, f):
+    x[:, 0] = η, x[:, 1] = f, and column j ≥ 2 by ``codes[j]``:
+
+    * :data:`STRESS_ANISOTROPY`: s = (σ'xx − σ'yy)/(σ'xx + σ'yy) of the stress rotated into
+      the fabric's principal frame (angle θ), = (cos 2θ (σxx − σyy) + 2 sin 2θ σxy)/(σxx + σyy);
+    * :data:`LOG_MEAN_STRESS`: ln p, p = (σxx + σyy)/2 in Pa (p > 0: checked before);
+    * :data:`COORDINATION`: z as given (≥ 0: checked before; a count, frame-free).
+
+    ``stress`` [n, 3] (σxx, σyy, σxy) Pa and ``coordination`` [n]: each read only where a
+    code asks for it (an unused one may be any array, e.g. [1, 3] and [1]); ``cos2``,
+    ``sin2`` [n] (cos 2θ, sin 2θ), or [1] for one frame for the batch. inside [n]: the hull
+    test n·(η, f) ≥ c over every edge and low[j] ≤ x[i, j] ≤ high[j] for j ≥ 2 (on the
+    float64 values); returns how many items are outside."""
+    outside = 0
+    one = cos2.size == 1
+    d = codes.size
+    for i in range(porosity.size):
+        eta, fi = porosity[i], f[i]
+        x[i, 0] = eta
+        x[i, 1] = fi
+        ok = True
+        for e in range(offset.size):
+            if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:
+                ok = False
+                break
+        for j in range(2, d):
+            code = codes[j]
+            if code == STRESS_ANISOTROPY:
+                c2 = cos2[0] if one else cos2[i]
+                s2 = sin2[0] if one else sin2[i]
+                sxx, syy, sxy = stress[i, 0], stress[i, 1], stress[i, 2]
+                v = (c2 * (sxx - syy) + 2.0 * s2 * sxy) / (sxx + syy)
+            elif code == LOG_MEAN_STRESS:
+                v = np.log(0.5 * (stress[i, 0] + stress[i, 1]))
+            else:
+                v = coordination[i]
+            x[i, j] = v
+            if not low[j] <= v <= high[j]:
+                ok = False
         inside[i] = ok
         if not ok:
             outside += 1

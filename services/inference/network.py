@@ -6,12 +6,15 @@ accepts one form: a chain from the input to the output in which every node takes
 the node before and constants, each node an affine map (``Sub``, ``Add``, ``Mul``, ``Div``,
 ``Neg``, ``Gemm``, ``MatMul``, ``Identity``) or a monotone activation (``Tanh``, ``Sigmoid``,
 ``Relu``). The exported surrogate is ``Sub → Div → Gemm → Tanh → Gemm``. Consecutive affine
-nodes are folded into one map, so the chain is ``x ↦ A_L σ(… σ(A_1 x + b_1) …) + b_L``.
+nodes are folded into one map, so the chain is ``x ↦ A_L σ(… σ(A_1 x + b_1) …) + b_L``. A
+graph with a second output (the σ of an ensemble, issue 21) is read along its first output
+only: nodes that feed only the second are not part of the chain.
 
-:func:`prove_positive` bounds each output from below over cells that cover the region:
-interval arithmetic (an affine map sends a box to a box of centre ``A c + b`` and radius
-``|A| r``, exactly per unit; a monotone activation sends an interval to the interval of its
-ends), cells split in four where the bound is inconclusive. Every output must stay above a
+:func:`prove_positive` bounds each output from below over cells that cover the region (the
+(η, f) hull, times the box of any other input column): interval arithmetic (an affine map
+sends a box to a box of centre ``A c + b`` and radius ``|A| r``, exactly per unit; a
+monotone activation sends an interval to the interval of its ends), cells split in half along
+every axis (in four for (η, f)) where the bound is inconclusive. Every output must stay above a
 margin that covers float32 evaluation (onnxruntime runs in float32), else the model is
 refused with the cell's centre as a witness: where the network is ≤ 0 there, or where the
 bound stays inconclusive within the budget (a network too steep to prove).
@@ -90,7 +93,22 @@ def _one(fields, number: int, default=None):
     return found[-1] if found else default
 
 
-def _tensor(data: bytes) -> tuple[str, np.ndarray]:
+@dataclass(frozen=True)
+class NonFloat:
+    """A tensor that is not float (read, not decoded): no part of an affine chain."""
+
+    name: str
+    dtype: int
+
+
+def _float(value) -> np.ndarray:
+    """A constant the chain uses: refuses a :class:`NonFloat`."""
+    if isinstance(value, NonFloat):
+        raise NetworkError(f"tensor {value.name!r} is of data type {value.dtype}, not float")
+    return np.asarray(value, dtype=np.float64)
+
+
+def _tensor(data: bytes) -> tuple[str, np.ndarray | NonFloat]:
     f = _fields(data)
     dims: list[int] = []
     for n, w, v in f:
@@ -122,8 +140,9 @@ def _tensor(data: bytes) -> tuple[str, np.ndarray]:
             packed = b"".join(v for n, w, v in f if n == 10 and w == 2)
             loose = b"".join(v for n, w, v in f if n == 10 and w == 1)
             values = np.frombuffer(packed + loose, "<f8")
-    else:
-        raise NetworkError(f"tensor {name!r} is of data type {dtype}, not float")
+    else:  # an integer shape or index (the σ branch's Reshape): refused only if the chain
+        # itself uses it (:func:`_float`)
+        return name, NonFloat(name, int(dtype))
     if values.size != size:
         raise NetworkError(f"tensor {name!r} holds {values.size} values for shape {dims}")
     return name, values.astype(np.float64).reshape(dims)
@@ -153,7 +172,8 @@ def _attribute(data: bytes) -> tuple[str, object]:
     return name, None
 
 
-def _graph(path: Path) -> tuple[list[_Node], dict[str, np.ndarray], list[str], list[str]]:
+def _graph(path: Path) -> tuple[list[_Node], dict[str, np.ndarray | NonFloat], list[str],
+                               list[str]]:
     data = Path(path).read_bytes()
     if len(data) > MAX_FILE_BYTES:
         raise NetworkError(f"the file has {len(data)} bytes; a surrogate has far fewer")
@@ -226,21 +246,25 @@ class Chain:
         return np.abs(a).sum(axis=1) + np.abs(b)
 
 
-def read_chain(path: Path, input_name: str) -> Chain:
-    """The network of an ONNX file as a :class:`Chain`; :class:`NetworkError` if it is not a
-    chain of the form in this module's docstring."""
+def read_chain(path: Path, input_name: str, features: int = 2) -> Chain:
+    """The network of an ONNX file from its input (``features`` columns) to its first output,
+    as a :class:`Chain`; :class:`NetworkError` if it is not a chain of the form in this
+    module's docstring. A graph may have a second output (the ensemble's σ, issue 21): only
+    the nodes the first output depends on are read, so nodes that feed only the second are
+    ignored (those that feed both are part of the chain)."""
     nodes, constants, inputs, outputs = _graph(path)
     for node in nodes:  # Constant nodes are constants
         if node.op == "Constant" and len(node.outputs) == 1:
             value = node.attributes.get("value")
-            if not isinstance(value, np.ndarray):
+            if not isinstance(value, (np.ndarray, NonFloat)):
                 raise NetworkError("a Constant node without a tensor value")
             constants[node.outputs[0]] = value
     nodes = [n for n in nodes if n.op != "Constant"]
-    if inputs != [input_name] or len(outputs) != 1:
+    if inputs != [input_name] or len(outputs) not in (1, 2):
         raise NetworkError(f"the graph's inputs are {inputs} and outputs {outputs}; one input "
-                           f"{input_name!r} and one output expected")
-    current, width = input_name, 2
+                           f"{input_name!r} and one output (or two: K̃ and its σ) expected")
+    nodes = _ancestors(nodes, outputs[0])
+    current, width = input_name, features
     a, b = np.eye(width), np.zeros(width)  # the affine map folded so far
     layers: list = []
     for node in nodes:
@@ -262,6 +286,24 @@ def read_chain(path: Path, input_name: str) -> Chain:
     return Chain(tuple(layers))
 
 
+def _ancestors(nodes: list[_Node], output: str) -> list[_Node]:
+    """The nodes ``output`` depends on, in the graph's order (ONNX keeps nodes sorted
+    topologically); a value made by two nodes is refused."""
+    made: dict[str, int] = {}
+    for i, node in enumerate(nodes):
+        for name in node.outputs:
+            if name in made:
+                raise NetworkError(f"the value {name!r} is made by two nodes")
+            made[name] = i
+    wanted, keep = [output], set()
+    while wanted:
+        found = made.get(wanted.pop())
+        if found is not None and found not in keep:
+            keep.add(found)
+            wanted.extend(nodes[found].inputs)
+    return [node for i, node in enumerate(nodes) if i in keep]
+
+
 def _affine(node: _Node, constants: dict, current: str, a: np.ndarray, b: np.ndarray,
             width: int) -> tuple[np.ndarray, np.ndarray, int]:
     """Compose ``node`` (one dynamic input ``current`` of ``width`` features) after
@@ -276,7 +318,7 @@ def _affine(node: _Node, constants: dict, current: str, a: np.ndarray, b: np.nda
             raise NetworkError(f"{op} needs two inputs")
         first = node.inputs[0] == current
         other = node.inputs[1] if first else node.inputs[0]
-        c = _vector(constants[other], width, op)
+        c = _vector(_float(constants[other]), width, op)
         if op == "Add":
             return a, b + c, width
         if op == "Sub":
@@ -288,7 +330,7 @@ def _affine(node: _Node, constants: dict, current: str, a: np.ndarray, b: np.nda
     if op == "MatMul":
         if node.inputs[0] != current:
             raise NetworkError("MatMul must take the value first")
-        w = np.asarray(constants[node.inputs[1]], dtype=np.float64)
+        w = _float(constants[node.inputs[1]])
         if w.ndim != 2 or w.shape[0] != width:
             raise NetworkError(f"MatMul weight of shape {w.shape} for {width} features")
         return w.T @ a, w.T @ b, w.shape[1]
@@ -296,14 +338,14 @@ def _affine(node: _Node, constants: dict, current: str, a: np.ndarray, b: np.nda
     at = node.attributes
     if node.inputs[0] != current or at.get("transA", 0):
         raise NetworkError("Gemm must take the value first, untransposed")
-    w = np.asarray(constants[node.inputs[1]], dtype=np.float64)
+    w = _float(constants[node.inputs[1]])
     if w.ndim != 2:
         raise NetworkError("Gemm weight is not a matrix")
     w = w if at.get("transB", 0) else w.T  # [out, in]
     if w.shape[1] != width:
         raise NetworkError(f"Gemm weight of shape {w.shape} for {width} features")
     alpha, beta = float(at.get("alpha", 1.0)), float(at.get("beta", 1.0))
-    bias = (_vector(constants[node.inputs[2]], w.shape[0], "Gemm")
+    bias = (_vector(_float(constants[node.inputs[2]]), w.shape[0], "Gemm")
             if len(node.inputs) > 2 and node.inputs[2] else np.zeros(w.shape[0]))
     return alpha * w @ a, alpha * w @ b + beta * bias, w.shape[0]
 
@@ -330,20 +372,39 @@ class Proof:
     widen: float
 
 
+WITNESS_CELLS = 4096  # cells whose corners are tried for a witness before Unproven
+
+
 def prove_positive(chain: Chain, normal: np.ndarray, offset: np.ndarray, box_min, box_max,
                    widen: float = 1e-6, start: int = 32, max_depth: int = 22,
-                   budget: int = 2_000_000) -> Proof:
-    """Show that every output of ``chain`` exceeds a float32 margin over the convex polygon
-    ``{p : normal·p ≥ offset − widen}`` (within the box), by interval bounds over cells split
-    where inconclusive; raises :class:`NegativeWitness` or :class:`Unproven`."""
+                   budget: int = 2_000_000, start_other: int = 4,
+                   names: tuple[str, ...] = ("η", "f")) -> Proof:
+    """Show that every output of ``chain`` exceeds a float32 margin over the region
+    ``{x : normal·(x₀, x₁) ≥ offset − widen, box_min − widen ≤ x ≤ box_max + widen}``: the
+    convex polygon of the first two inputs (η, f) times the box of the others (none for a
+    network of (η, f)), by interval bounds over cells split where inconclusive; raises
+    :class:`NegativeWitness` or :class:`Unproven`.
+
+    The cells start as a grid of ``start`` per (η, f) axis and ``start_other`` per other axis
+    over the widened box; a cell that cannot reach the polygon (its best corner per edge is
+    outside) is dropped, one whose bound is above the margin is done, and the others are cut
+    in half along every axis (2^d children): for d = 2 in four, as the proof always did.
+    Every point of the region lies in a cell that was bounded, so the bound is a proof, not a
+    sample. Where the budget runs out, the corners of the :data:`WITNESS_CELLS` cells of the
+    lowest bounds are evaluated: a point there at or below the margin is the witness."""
     scale = chain.scale()
     margin = float(1e-5 * scale.max())  # float32 rounding and onnxruntime's tanh, with room
     lo0 = np.asarray(box_min, dtype=np.float64) - widen
     hi0 = np.asarray(box_max, dtype=np.float64) + widen
-    edges = [np.linspace(lo0[d], hi0[d], start + 1) for d in range(2)]
-    gx, gy = np.meshgrid(np.arange(start), np.arange(start), indexing="ij")
-    lo = np.column_stack([edges[0][gx.ravel()], edges[1][gy.ravel()]])
-    hi = np.column_stack([edges[0][gx.ravel() + 1], edges[1][gy.ravel() + 1]])
+    d = lo0.size
+    counts = [start, start] + [start_other] * (d - 2)
+    edges = [np.linspace(lo0[j], hi0[j], counts[j] + 1) for j in range(d)]
+    index = [g.ravel() for g in np.meshgrid(*[np.arange(c) for c in counts], indexing="ij")]
+    lo = np.column_stack([edges[j][index[j]] for j in range(d)])
+    hi = np.column_stack([edges[j][index[j] + 1] for j in range(d)])
+    # [2^d, d], the first axis fastest: for d = 2 the children in the order they always had
+    corners = np.array(np.meshgrid(*[[0, 1]] * d, indexing="ij")).reshape(d, -1).T[:, ::-1]
+    corners = corners.astype(bool)
     cells, least = 0, np.inf
     for depth in range(max_depth + 1):
         # keep the cells that reach the widened polygon (a conservative test: the best
@@ -363,39 +424,54 @@ def prove_positive(chain: Chain, normal: np.ndarray, offset: np.ndarray, box_min
         if lo.shape[0] == 0:
             break
         centre = 0.5 * (lo + hi)
-        inside = np.all(centre @ normal.T >= offset - widen, axis=1)
+        inside = np.all(centre[:, :2] @ normal.T >= offset - widen, axis=1)
         value = chain(centre).min(axis=1)
         bad = inside & (value <= margin)
         if np.any(bad):
             i = int(np.argmin(np.where(bad, value, np.inf)))
-            raise NegativeWitness(centre[i], chain(centre[i:i + 1])[0], margin)
-        if depth == max_depth or cells + 4 * lo.shape[0] > budget:
+            raise NegativeWitness(centre[i], chain(centre[i:i + 1])[0], margin, names)
+        if depth == max_depth or cells + corners.shape[0] * lo.shape[0] > budget:
+            # before giving up: the corners of the worst cells (in d > 4 the 2^d children
+            # use up the budget before the centres come near a narrow pocket)
+            worst = np.argsort(bound[~ok])[:WITNESS_CELLS]
+            probe = np.concatenate([np.where(c, hi[worst], lo[worst]) for c in corners])
+            probe = probe[np.all(probe[:, :2] @ normal.T >= offset - widen, axis=1)]
+            if probe.shape[0]:
+                value = chain(probe).min(axis=1)
+                j = int(np.argmin(value))
+                if value[j] <= margin:
+                    raise NegativeWitness(probe[j], chain(probe[j:j + 1])[0], margin, names)
             i = int(np.argmin(bound[~ok]))
-            raise Unproven(centre[i], float(bound[~ok][i]), cells)
+            raise Unproven(centre[i], float(bound[~ok][i]), cells, names)
         mid = 0.5 * (lo + hi)
-        lo = np.concatenate([lo, np.column_stack([mid[:, 0], lo[:, 1]]),
-                             np.column_stack([lo[:, 0], mid[:, 1]]), mid])
-        hi = np.concatenate([mid, np.column_stack([hi[:, 0], mid[:, 1]]),
-                             np.column_stack([mid[:, 0], hi[:, 1]]), hi])
+        # child c of a cell: [lo, mid] along the axes where c is 0, [mid, hi] where it is 1
+        lo = np.concatenate([np.where(c, mid, lo) for c in corners])
+        hi = np.concatenate([np.where(c, hi, mid) for c in corners])
     return Proof(least, margin, cells, widen)
+
+
+def _at(point: np.ndarray, names: tuple[str, ...]) -> str:
+    labels = names if len(names) == point.size else tuple(f"x{j}" for j in range(point.size))
+    return (f"({', '.join(labels)}) = ({', '.join(f'{v:.6g}' for v in point)})")
 
 
 class NegativeWitness(NetworkError):
     """The network is ≤ the margin at a point of its region."""
 
-    def __init__(self, point: np.ndarray, value: np.ndarray, margin: float):
+    def __init__(self, point: np.ndarray, value: np.ndarray, margin: float,
+                 names: tuple[str, ...] = ("η", "f")):
         self.point, self.value = point, value
         super().__init__(f"the network answers K̃ = ({value[0]:.4g}, {value[1]:.4g}) at "
-                         f"(η, f) = ({point[0]:.6g}, {point[1]:.6g}) inside its validity region "
+                         f"{_at(point, names)} inside its validity region "
                          f"(it must exceed {margin:.2g} everywhere there)")
 
 
 class Unproven(NetworkError):
     """The bound stays inconclusive: the network is too steep to prove positive."""
 
-    def __init__(self, point: np.ndarray, bound: float, cells: int):
+    def __init__(self, point: np.ndarray, bound: float, cells: int,
+                 names: tuple[str, ...] = ("η", "f")):
         self.point = point
         super().__init__(f"its positivity over the validity region cannot be proven: after "
-                         f"{cells} cells the lower bound near (η, f) = ({point[0]:.6g}, "
-                         f"{point[1]:.6g}) is still {bound:.3g} (a network this steep is "
-                         "refused)")
+                         f"{cells} cells the lower bound near {_at(point, names)} is still "
+                         f"{bound:.3g} (a network this steep is refused)")

@@ -98,7 +98,8 @@ def _exactly(fd: int, size: int) -> bytearray:
 
 def _serve(inbox: Connection, outbox: Connection, max_items: int) -> None:
     """A parser process: for each body received, a JSON header then (if it parsed) the
-    columns porosity, fabric, conductivity as raw float64 bytes."""
+    columns porosity, fabric, conductivity and (where the body has them) stress and
+    coordination as raw float64 bytes."""
     _quiet()
     parse_json(WARM, max_items)  # the numba kernel of the checks, loaded before any request
     read, write = inbox.fileno(), outbox.fileno()
@@ -119,10 +120,13 @@ def _answer(fd: int, body: bytearray, max_items: int) -> None:
         _send(fd, [json.dumps({"error": f"the parser failed ({type(err).__name__})",
                                "status": 500}).encode()])
         return
-    _send(fd, [json.dumps({"fabric": list(batch.fabric.shape),
-                           "outside": batch.outside}).encode()])
-    for column in (batch.porosity, batch.fabric, batch.conductivity):
-        _send(fd, [np.ascontiguousarray(column, dtype="<f8")])
+    _send(fd, [json.dumps({"fabric": list(batch.fabric.shape), "outside": batch.outside,
+                           "stress": batch.stress is not None,
+                           "coordination": batch.coordination is not None}).encode()])
+    for column in (batch.porosity, batch.fabric, batch.conductivity, batch.stress,
+                   batch.coordination):
+        if column is not None:
+            _send(fd, [np.ascontiguousarray(column, dtype="<f8")])
 
 
 class _Parser:
@@ -148,7 +152,12 @@ class _Parser:
                 log.error("a JSON parser: %s", head["error"])
             return InputError(head["error"], head["status"])
         porosity, fabric, k = (np.frombuffer(_receive(read), dtype="<f8") for _ in range(3))
-        return Batch(porosity, fabric.reshape(head["fabric"]), k, head["outside"])
+        stress = (np.frombuffer(_receive(read), dtype="<f8").reshape(-1, 3)
+                  if head.get("stress") else None)
+        coordination = (np.frombuffer(_receive(read), dtype="<f8")
+                        if head.get("coordination") else None)
+        return Batch(porosity, fabric.reshape(head["fabric"]), k, head["outside"], stress,
+                     coordination)
 
     def close(self) -> None:
         self.to_child.close()

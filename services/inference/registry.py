@@ -36,8 +36,16 @@ def _card(text) -> dict | None:
 
 
 def default_model_path() -> Path:
-    """The shipped model (db/data/surrogate.onnx)."""
+    """The shipped model of the method (db/data/surrogate.onnx): (η, f) → K̃, what every
+    request and scene can give."""
     return default_db_path().parent / "surrogate.onnx"
+
+
+def state_model_path() -> Path:
+    """The shipped state-aware model (db/data/surrogate_state.onnx): (η, f, s, ln p, z) → K̃
+    with its σ (docs/method.md §4); it needs each item's stress and coordination, which the
+    validation scene measures."""
+    return default_db_path().parent / "surrogate_state.onnx"
 
 
 def choose_model(model: Path | None, db: Path | None) -> Path:

@@ -25,12 +25,18 @@ from collections.abc import Callable
 import numpy as np
 import orjson
 
-from ..contracts.wire import BINARY, encode_binary
+from ..contracts.wire import ANSWER_COLUMNS, ANSWER_COLUMNS_SD, BINARY, encode_binary
 from .metrics import Metrics
 from .parsing import PROCESS_BYTES, ParserBusy, ParserPool
 from .schemas import Batch, InputError, most_commas, parse_binary, parse_json
 from .settings import ServiceSettings
-from .surrogate import NonPhysicalError, OutsideValidityError, Surrogate, UnprovenAnswerError
+from .surrogate import (
+    MissingInputError,
+    NonPhysicalError,
+    OutsideValidityError,
+    Surrogate,
+    UnprovenAnswerError,
+)
 
 log = logging.getLogger(__name__)
 access = logging.getLogger("grainheat.access")
@@ -216,10 +222,13 @@ class ConductivityRoute:
                 batch = parse_json(body, self.settings.max_items)
             surrogate = self.current()  # one model for the whole request
             assert surrogate is not None
-            tensor, inside = surrogate.conductivity(batch.porosity, batch.fabric,
-                                                    batch.conductivity, batch.outside)
+            answer = surrogate.evaluate(batch.porosity, batch.fabric, batch.conductivity,
+                                        batch.outside, batch.stress, batch.coordination)
+            tensor, inside, sd = answer.tensor, answer.inside, answer.sd
         except InputError as err:
             return err.status, _detail(str(err)), JSON_TYPE, 0
+        except MissingInputError as err:
+            return 422, _detail(str(err)), JSON_TYPE, 0
         except (OutsideValidityError, NonPhysicalError) as err:
             self.metrics.rejected(type(err).__name__, batch.porosity.size if batch else 0)
             prefix = "reject" if isinstance(err, OutsideValidityError) else "extrapolate"
@@ -237,25 +246,30 @@ class ConductivityRoute:
         if outside:
             self.metrics.outside(batch.outside, outside)
         if binary:
-            return 200, encode_binary(tensor, inside), [
+            names = ANSWER_COLUMNS if sd is None else ANSWER_COLUMNS_SD
+            return 200, encode_binary(tensor, inside, sd), [
                 (b"content-type", BINARY_TYPE), (b"x-grainheat-items", str(n).encode()),
-                (b"x-grainheat-columns", b"kxx,kyy,kxy,inside"),
+                (b"x-grainheat-columns", ",".join(names).encode()),
                 (b"x-grainheat-model", surrogate.sha256.encode())], n
-        return 200, json_answer(tensor, inside, surrogate.sha256), JSON_TYPE, n
+        return 200, json_answer(tensor, inside, surrogate.sha256, sd), JSON_TYPE, n
 
 
-def json_answer(tensor: np.ndarray, inside: np.ndarray, sha256: str) -> bytes | list[bytes]:
+def json_answer(tensor: np.ndarray, inside: np.ndarray, sha256: str,
+                sd: np.ndarray | None = None) -> bytes | list[bytes]:
     """``{"kxx": […], "kyy": […], "kxy": […], "inside": […], "model_sha256": …}`` by orjson,
-    straight from the numpy columns. An answer of more than :data:`ENCODE_WHOLE` items comes
-    as pieces (their concatenation is the same bytes: orjson writes each value alike), column
-    by column, :data:`ENCODE_CHUNK` values each: no one call holds the GIL for long, and the
-    answer is never joined."""
+    straight from the numpy columns, and ``"k_sd": [[σxx, σyy, σxy], …]`` where ``sd``
+    [n, 3] is given. An answer of more than :data:`ENCODE_WHOLE` items comes as pieces (their
+    concatenation is the same bytes: orjson writes each value alike), column by column,
+    :data:`ENCODE_CHUNK` values (rows of k_sd) each: no one call holds the GIL for long, and
+    the answer is never joined."""
     columns = np.ascontiguousarray(tensor.T)
     n = inside.size
     if n <= ENCODE_WHOLE:
-        return orjson.dumps({"kxx": columns[0], "kyy": columns[1], "kxy": columns[2],
-                             "inside": inside, "model_sha256": sha256},
-                            option=orjson.OPT_SERIALIZE_NUMPY)
+        body = {"kxx": columns[0], "kyy": columns[1], "kxy": columns[2], "inside": inside,
+                "model_sha256": sha256}
+        if sd is not None:
+            body["k_sd"] = np.ascontiguousarray(sd)
+        return orjson.dumps(body, option=orjson.OPT_SERIALIZE_NUMPY)
     parts = []
     for name, column in (("kxx", columns[0]), ("kyy", columns[1]), ("kxy", columns[2]),
                          ("inside", inside)):
@@ -264,7 +278,14 @@ def json_answer(tensor: np.ndarray, inside: np.ndarray, sha256: str) -> bytes | 
                 if i == 0 else b","
             piece = orjson.dumps(column[i:i + ENCODE_CHUNK], option=orjson.OPT_SERIALIZE_NUMPY)
             parts.append(lead + piece[1:-1])
-    parts.append(b'],"model_sha256":' + orjson.dumps(sha256) + b"}")
+    parts.append(b'],"model_sha256":' + orjson.dumps(sha256))
+    if sd is not None:
+        rows = np.ascontiguousarray(sd)
+        for i in range(0, n, ENCODE_CHUNK):
+            piece = orjson.dumps(rows[i:i + ENCODE_CHUNK], option=orjson.OPT_SERIALIZE_NUMPY)
+            parts.append((b',"k_sd":[' if i == 0 else b",") + piece[1:-1])
+        parts.append(b"]")
+    parts.append(b"}")
     return parts
 
 
@@ -275,7 +296,7 @@ class ArrayCounter:
     there is none, and for good once the body has more than :data:`MOST_ARRAYS` ``[`` (it
     is no request then, which the parser says)."""
 
-    MOST_ARRAYS = 8
+    MOST_ARRAYS = 9  # porosity, 3 fabric, k, 3 stress and the coordination columns
 
     def __init__(self, max_items: int):
         self.max_items = max_items

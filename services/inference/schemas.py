@@ -6,18 +6,26 @@ JSON (``application/json``), columnar::
      "fabric": [f, ...]                          # f = Fxx − Fyy; or instead the full tensor:
      "fabric_xx": [...], "fabric_yy": [...], "fabric_xy": [...],
      "conductivity": k or [k, ...],              # material k, W/(m·K), > 0
+     "stress": [[σxx, σyy, σxy], ...],           # optional: Pa, compression positive, in the
+                                                 # fabric's axes; or the three stress_* columns
+     "coordination": [z, ...],                   # optional: contacts per disk, ≥ 0
      "outside": "clamp" | "reject" | "extrapolate"}      # optional, default clamp
 
 answer ``{"kxx": [...], "kyy": [...], "kxy": [...], "inside": [bool, ...], "model_sha256": ...}``
-with K in W/(m·K).
+with K in W/(m·K), and from a model with an uncertainty output ``"k_sd": [[σ(Kxx), σ(Kyy),
+σ(Kxy)], ...]`` (W/(m·K)). A model whose inputs derive from the stress needs ``stress``
+(else 422 naming it), one of the coordination z = 2 n_c / n_d needs ``coordination``; a
+model without such a column checks what is sent and does not use it.
 
 Binary (``application/x-grainheat-columns``; layout in ``contracts/wire.py``): the body is
 the columns one after the other, each ``n`` little-endian float64 values; headers
 ``X-Grainheat-Items: n`` and ``X-Grainheat-Columns``: a comma-separated subset in that order of
-``porosity, fabric`` or ``porosity, fabric_xx, fabric_yy, fabric_xy``, then ``conductivity``
+``porosity, fabric`` or ``porosity, fabric_xx, fabric_yy, fabric_xy``, then optionally
+``stress_xx, stress_yy, stress_xy``, then optionally ``coordination``, then ``conductivity``
 (n values, or 1 for the whole batch); ``X-Grainheat-Outside`` optional. The answer has the
-same content type, columns ``kxx, kyy, kxy`` (float64) then ``inside`` (n bytes, 0/1), and
-echoes the headers.
+same content type, columns ``kxx, kyy, kxy`` (float64) then ``inside`` (n bytes, 0/1), then
+``kxx_sd, kyy_sd, kxy_sd`` (float64) from a model with an uncertainty output, and echoes the
+headers.
 """
 from __future__ import annotations
 
@@ -27,13 +35,17 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..contracts.wire import (
+    COORDINATION,
     DEFAULT_MODE,
     FABRIC_TOLERANCE,
     K_MAX,
     K_MIN,
     MODES,
     REQUEST_LAYOUTS,
+    STRESS,
     Outside,
+    coordination_problem,
+    stress_problem,
 )
 from .kernels import within
 
@@ -58,6 +70,21 @@ class ConductivityRequest(BaseModel):
     conductivity: float | list[float] = Field(description=f"material k, W/(m·K), in "
                                                           f"[{K_MIN:g}, {K_MAX:g}]: one for "
                                                           "the batch or one per item")
+    stress: list[tuple[float, float, float]] | None = Field(
+        None, description="the Love–Weber stress (σxx, σyy, σxy) per item, Pa, compression "
+                          "positive, in the fabric's axes; mean stress (σxx + σyy)/2 > 0. "
+                          "Needed by a model whose inputs derive from it (GET /readyz: "
+                          "request_fields), checked and not used by one of (η, f); or the "
+                          "three stress_* columns")
+    stress_xx: list[float] | None = Field(None, description="σxx per item, Pa (with "
+                                                            "stress_yy, stress_xy)")
+    stress_yy: list[float] | None = None
+    stress_xy: list[float] | None = None
+    coordination: list[float] | None = Field(
+        None, description="the coordination z = 2 n_c / n_d of the item's region (contacts "
+                          "per disk, ≥ 0), one per item. Needed by a model with a "
+                          "coordination column (GET /readyz: request_fields), checked and "
+                          "not used by one without")
     outside: Outside = Field("clamp", description=OUTSIDE_DOC)  # DEFAULT_MODE
 
 
@@ -67,8 +94,14 @@ class ConductivityResponse(BaseModel):
     kxx: list[float]
     kyy: list[float]
     kxy: list[float]
-    inside: list[bool] = Field(description="(η, f) lies in the validity region")
+    inside: list[bool] = Field(description="the item's inputs lie in the validity region: "
+                                           "(η, f) in its hull and, for a model of more "
+                                           "columns, each other column in its box")
     model_sha256: str
+    k_sd: list[tuple[float, float, float]] | None = Field(
+        None, description="σ of (Kxx, Kyy, Kxy) per item, W/(m·K): only from a model with "
+                          "an uncertainty output (the ensemble's spread and a residual term, "
+                          "rotated with K)")
 
 
 class InputError(ValueError):
@@ -85,6 +118,8 @@ class Batch:
     fabric: np.ndarray  # [n] (f) or [n, 3] (Fxx, Fyy, Fxy)
     conductivity: np.ndarray  # [n], or [1] for the whole batch
     outside: str
+    stress: np.ndarray | None = None  # [n, 3] (σxx, σyy, σxy), Pa
+    coordination: np.ndarray | None = None  # [n] z, contacts per disk
 
 
 def _column(name: str, values, n: int | None, low: float = -np.inf, high: float = np.inf,
@@ -107,8 +142,10 @@ def _column(name: str, values, n: int | None, low: float = -np.inf, high: float 
     return arr
 
 
-def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: int) -> Batch:
-    """Check a batch and build it; every problem is an :class:`InputError`."""
+def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: int,
+             stress=None, coordination=None) -> Batch:
+    """Check a batch and build it; every problem is an :class:`InputError`. ``stress``: rows
+    [n][3] or the three columns (a tuple of them), or None; ``coordination``: [n] or None."""
     if outside not in MODES:
         raise InputError(f"outside: must be one of {list(MODES)}, got {outside!r}")
     eta = _column("porosity", porosity, None, 0.0, 1.0, "in (0, 1)")
@@ -128,7 +165,37 @@ def validate(porosity, fabric, fabric_tensor, conductivity, outside, max_items: 
     one = np.ndim(conductivity) == 0
     k = _column("conductivity", [conductivity] if one else conductivity, None if one else n,
                 *_CLOSED_K, _K_RANGE)
-    return Batch(eta, fab, k, outside)
+    return Batch(eta, fab, k, outside, None if stress is None else _stress(stress, n),
+                 None if coordination is None else _coordination(coordination, n))
+
+
+def _stress(stress, n: int) -> np.ndarray:
+    """Stress rows [n, 3] from rows or from the tuple of its three columns; finite, p > 0."""
+    if isinstance(stress, tuple):
+        rows = np.column_stack([_column(name, col, n) for name, col in zip(STRESS, stress)])
+    else:
+        try:
+            rows = np.asarray(stress, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError("stress: must be rows [σxx, σyy, σxy] of numbers") from None
+        if rows.ndim != 2 or rows.shape[1] != 3:
+            raise InputError(f"stress: must be one row [σxx, σyy, σxy] per item, got shape "
+                             f"{list(rows.shape)}")
+        if rows.shape[0] != n:
+            raise InputError(f"stress: {rows.shape[0]} rows, but porosity has {n}")
+    problem = stress_problem(rows)
+    if problem:
+        raise InputError(problem)
+    return rows
+
+
+def _coordination(values, n: int) -> np.ndarray:
+    """z [n], finite and ≥ 0."""
+    z = _column("coordination", values, n)  # the count and finiteness
+    problem = coordination_problem(z)
+    if problem:
+        raise InputError(problem)
+    return z
 
 
 # closed ranges as the open ones :func:`_column` tests (Python floats: numba's dispatch on a
@@ -157,10 +224,11 @@ def _check_fabric_tensor(fab: np.ndarray) -> None:
 
 
 def most_commas(max_items: int) -> int:
-    """The most commas a JSON body of ``max_items`` items can hold (at most five columns of
-    n − 1 commas each, and the commas between the keys): more and the batch is over the
-    limit, which the route tells from the raw bytes as they arrive, before any parsing."""
-    return 5 * max_items + 5
+    """The most commas a JSON body of ``max_items`` items can hold (at most six columns of
+    n − 1 commas each, the stress's 3n − 1, and the commas between the keys): more and the
+    batch is over the limit, which the route tells from the raw bytes as they arrive, before
+    any parsing."""
+    return 9 * max_items + 9
 
 
 def parse_json(body: bytes | bytearray, max_items: int) -> Batch:
@@ -175,8 +243,13 @@ def parse_json(body: bytes | bytearray, max_items: int) -> Batch:
     if present and len(present) != 3:
         raise InputError(f"the full fabric needs all of {list(tensor_keys)}, got {present}")
     tensor = [getattr(request, key) for key in tensor_keys] if present else None
+    columns = [key for key in STRESS if getattr(request, key) is not None]
+    if columns and (len(columns) != 3 or request.stress is not None):
+        raise InputError(f"the stress is either 'stress' (rows) or all of {list(STRESS)}, got "
+                         f"{(['stress'] if request.stress is not None else []) + columns}")
+    stress = tuple(getattr(request, key) for key in STRESS) if columns else request.stress
     return validate(request.porosity, request.fabric, tensor, request.conductivity,
-                    request.outside, max_items)
+                    request.outside, max_items, stress, request.coordination)
 
 
 def describe(err: ValidationError) -> tuple[str, int]:
@@ -206,8 +279,8 @@ def parse_binary(body: bytes, headers, max_items: int) -> Batch:
     columns = [c.strip() for c in headers.get("x-grainheat-columns", "").split(",") if c.strip()]
     layouts = [list(layout) for layout in REQUEST_LAYOUTS]
     if columns not in layouts:
-        raise InputError(f"X-Grainheat-Columns: must be {','.join(layouts[0])} or "
-                         f"{','.join(layouts[1])}, got {','.join(columns) or 'nothing'}", 400)
+        raise InputError(f"X-Grainheat-Columns: must be {' or '.join(map(','.join, layouts))}, "
+                         f"got {','.join(columns) or 'nothing'}", 400)
     sizes = len(columns) - 1
     values = len(body) // 8
     if len(body) % 8 or values not in (sizes * n + n, sizes * n + 1):
@@ -220,5 +293,7 @@ def parse_binary(body: bytes, headers, max_items: int) -> Batch:
     k = k[0] if k.size == 1 else k  # one conductivity for the whole batch
     tensor = ([cols["fabric_xx"], cols["fabric_yy"], cols["fabric_xy"]]
               if "fabric_xx" in cols else None)
+    stress = tuple(cols[name] for name in STRESS) if STRESS[0] in cols else None
     return validate(cols["porosity"], cols.get("fabric"), tensor, k,
-                    headers.get("x-grainheat-outside", DEFAULT_MODE), max_items)
+                    headers.get("x-grainheat-outside", DEFAULT_MODE), max_items, stress,
+                    cols.get(COORDINATION))

@@ -28,9 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         f"compression, relaxation cap) exceed this, before any work, and stop "
                         f"one that goes past it (default {MAX_RVE_STEPS:,})")
     p.add_argument("--out", type=Path, default=None,
-                   help="folder for rve.h5 (final packing and contacts) and rve.png (Fig. 4)")
+                   help="folder for rve.h5 (final packing and contacts), rve.png (Fig. 4) and "
+                        "rve_particles.vtu (the disks as VTK particles for ParaView)")
     add_json_flag(p)
-    p.set_defaults(func=cmd_rve)
+    p.set_defaults(func=cmd_rve, human=rve_text)
 
 
 def cmd_rve(args: argparse.Namespace) -> dict:
@@ -42,9 +43,40 @@ def cmd_rve(args: argparse.Namespace) -> dict:
     check_out_folder(args.out)
     result = run_with_bar(args)
     summary = result.summary()
+    k = result.spec.material.conductivity
+    summary["material_conductivity_w_per_m_k"] = k
+    summary["conductivity_w_per_m_k"] = {c: k * v for c, v in
+                                         summary["conductivity_dimensionless"].items()}
     if args.out is not None:
         summary["files"] = write_files(result, args.out)
     return summary
+
+
+def rve_text(r: dict) -> str:
+    """The human summary of ``grainheat rve``: what was asked, what came out (η, F, K̃ and
+    K in a small table), the counts, steps and times (every figure: ``--json``)."""
+    fab, kt, kw, c = r["fabric"], r["conductivity_dimensionless"], r["conductivity_w_per_m_k"], \
+        r["counts"]
+    steps, t = r["steps"], r["wall_time_s"]
+    lines = [f"RVE of {r['particles']} disks, seed {r['seed']}, wall speed ratio {r['ratio']:g}: "
+             f"porosity {r['porosity']:.4f} in the hull (target {r['target_porosity']:g}, "
+             f"{r['porosity_at_stop']:.4f} at the stop), f = {r['f']:+.4f}",
+             "         fabric F    K̃ = K/k    K (W/(m·K))",
+             *(f"  {name:<3}  {fab[name]:+10.4f} {kt[name]:+11.4f} {kw[name]:+13.4f}"
+               for name in ("xx", "yy", "xy")),
+             f"k = {r['material_conductivity_w_per_m_k']:g} W/(m·K); contacts {c['contacts']} "
+             f"({c['considered']} considered), internal disks {c['internal']}; hull "
+             f"{r['hull_area_m2']:.4g} m²",
+             f"steps: approach {steps['approach']:,}, compression {steps['compression']:,}, "
+             f"relaxation {steps['relaxation']:,} (dt {r['time_step_s']:.3g} s); "
+             f"{'converged' if r['converged'] else 'NOT converged'} (kinetic ratio "
+             f"{r['equilibrium']['kinetic_ratio']:.2g}, unbalanced "
+             f"{r['equilibrium']['unbalanced_ratio']:.2g})",
+             f"time: {t['total']:.3g} s (compression {t['compression']:.3g}, relaxation "
+             f"{t['relaxation']:.3g}, homogenization {t['homogenization']:.3g})"]
+    if r.get("files"):
+        lines.append("files: " + ", ".join(str(v) for v in r["files"].values()))
+    return "\n".join(lines)
 
 
 HOMOGENIZE_TABLE_ROWS = 40  # the human table lists every rectangle up to this many
@@ -166,7 +198,7 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     add_json_flag(b)
     b.set_defaults(func=cmd_bench_dem)
     h = bench.add_parser("heat", help="frozen-network heat on a 13 500-disk packing")
-    h.add_argument("--particles", type=int, default=13500)
+    h.add_argument("--particles", type=int, default=13500, help="disks in the packing")
     h.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
                    help=f"refuse more disks than this (default {MAX_PARTICLES})")
     h.add_argument("--t-end", type=float, default=5000.0, help="heating time, s")

@@ -8,8 +8,9 @@ One RVE is one group::
     contacts/  pairs [m, 2], considered [m] bool, widths [m] m (a_p / 1 m),
                lengths [m] m (l_p), normals [m, 2]
 
-Datasets are gzip-compressed. A group is written under a temporary name and renamed at the
-end, so a crash never leaves a half-written group under the real name.
+Every dataset has a ``units`` attribute (:data:`UNITS`; ``"1"`` for a count, an index, a flag
+or a ratio). Datasets are gzip-compressed. A group is written under a temporary name and
+renamed at the end, so a crash never leaves a half-written group under the real name.
 """
 from __future__ import annotations
 
@@ -21,6 +22,10 @@ import h5py
 import numpy as np
 
 COMPRESSION = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+# the ``units`` attribute of each dataset (SI; "1": dimensionless, an index or a flag)
+UNITS = {"position": "m", "radius": "m", "walls": "m", "internal": "1", "hull": "m",
+         "contacts/pairs": "1", "contacts/considered": "1", "contacts/widths": "m",
+         "contacts/lengths": "m", "contacts/normals": "1"}
 
 
 def write_rve(parent: h5py.Group, name: str, result) -> h5py.Group:
@@ -35,10 +40,12 @@ def write_rve(parent: h5py.Group, name: str, result) -> h5py.Group:
     h = result.homogenized
     for field, data in (("position", result.position), ("radius", result.radius),
                         ("walls", result.walls), ("internal", h.internal), ("hull", h.hull)):
-        g.create_dataset(field, data=np.asarray(data), **_opts(data))
+        g.create_dataset(field, data=np.asarray(data), **_opts(data)).attrs["units"] = \
+            UNITS[field]
     contacts = g.create_group("contacts")
     for field, data in result.contact_geometry().items():
-        contacts.create_dataset(field, data=np.asarray(data), **_opts(data))
+        contacts.create_dataset(field, data=np.asarray(data), **_opts(data)).attrs["units"] = \
+            UNITS[f"contacts/{field}"]
     if name in parent:
         del parent[name]
     parent.move(tmp, name)

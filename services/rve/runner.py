@@ -72,9 +72,14 @@ def run_with_bar(args):
 
 
 def write_files(result, out: Path) -> dict:
-    """``out/rve.h5`` (final packing, contacts) and ``out/rve.png`` (Fig. 4)."""
+    """``out/rve.h5`` (final packing, contacts), ``out/rve.png`` (Fig. 4) and
+    ``out/rve_particles.vtu`` (the disks as VTK particles for ParaView: radius, internal)."""
     from .figures import plot_rve  # noqa: PLC0415 (start-up of --help: numpy)
     from .h5 import save_rve  # noqa: PLC0415 (start-up of --help: h5py)
+    from .vtk import write_particles  # noqa: PLC0415 (start-up of --help: numpy)
 
     return {"packing": str(save_rve(out / "rve.h5", result)),
-            "figure": str(plot_rve(result, out / "rve.png"))}
+            "figure": str(plot_rve(result, out / "rve.png")),
+            "particles": str(write_particles(out / "rve_particles.vtu", result.position,
+                                             result.radius,
+                                             internal=result.homogenized.internal))}

@@ -53,6 +53,15 @@ class SubregionMaps:
     x_edges: np.ndarray
     y_edges: np.ndarray
     stress: np.ndarray | None = None
+    disks: np.ndarray | None = None  # disks whose centre lies in each rectangle, int
+
+    @property
+    def coordination(self) -> np.ndarray:
+        """z = 2 n_c / n_d, [rows, columns]: the contacts counted in a rectangle (by contact
+        point) per disk whose centre lies in it (rattlers count); NaN without a disk."""
+        assert self.disks is not None
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.disks > 0, 2.0 * self.contacts / self.disks, np.nan)
 
     @property
     def scalar_fabric(self) -> np.ndarray:
@@ -152,8 +161,13 @@ def homogenize_subregions(x: np.ndarray, radius: np.ndarray, pairs: np.ndarray,
                                       else tangential_in[here], area)
             per_cell[c] = sigma[0, 0], sigma[1, 1], sigma[0, 1]
         stress = per_cell.reshape(*shape, 3)
+    # disks by centre, half-open like the contacts' points
+    centred = (x[:, 0] >= x0) & (x[:, 0] < x1) & (x[:, 1] >= y0) & (x[:, 1] < y1)
+    d_col = np.clip(np.searchsorted(x_edges, x[centred, 0], side="right") - 1, 0, columns - 1)
+    d_row = np.clip(np.searchsorted(y_edges, x[centred, 1], side="right") - 1, 0, rows - 1)
+    disks = np.bincount(d_row * columns + d_col, minlength=n_cells)
     return SubregionMaps(porosity=(1.0 - solid / area).reshape(shape),
                          fabric=fabric.reshape(*shape, 3),
                          conductivity=(k_sum / area).reshape(*shape, 3),
                          contacts=count.reshape(shape), x_edges=x_edges, y_edges=y_edges,
-                         stress=stress)
+                         stress=stress, disks=disks.reshape(shape))

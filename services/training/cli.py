@@ -13,12 +13,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", type=Path, default=None,
                    help="the database (default: the shipped db/data/grainheat.sqlite)")
     p.add_argument("--out", type=Path, default=None,
-                   help="folder for surrogate.onnx and its card (default: beside the database)")
+                   help="folder for the model and its card (default: beside the database)")
+    p.add_argument("--name", default="surrogate",
+                   help="the model file's name: NAME.onnx and NAME.card.json")
     p.add_argument("--seed", type=int, default=0, help="seed of the split and the first fit")
     p.add_argument("--epochs", type=int, default=5000, help="most epochs of each fit")
     p.add_argument("--inputs", default="porosity,f",
                    help="the network's inputs, comma-separated, starting with porosity,f; "
-                        "the state-aware model adds stress_anisotropy,log_mean_stress")
+                        "the state-aware model adds stress_anisotropy,log_mean_stress,"
+                        "coordination")
     p.add_argument("--homogenization", choices=("hull", "window"), default="hull",
                    help="how the RVEs are measured: the method's hull, or the sub-regions' "
                         "rule on the RVE's interior window (docs/method.md §4)")
@@ -41,14 +44,19 @@ def cmd_train(args: argparse.Namespace) -> dict:
 
     if args.epochs < 1:
         raise ValueError("--epochs must be >= 1")
+    if not args.name or any(c in args.name for c in "/\\") or args.name.startswith("."):
+        raise ValueError(f"--name: a file name without a folder, got {args.name!r}")
     if not 1 <= args.members <= 20:
         raise ValueError(f"--members must be in 1…20, got {args.members}")
     inputs = tuple(c.strip() for c in args.inputs.split(",") if c.strip())
-    known = ("porosity", "f", "stress_anisotropy", "log_mean_stress")
+    known = ("porosity", "f", "stress_anisotropy", "log_mean_stress", "coordination")
     unknown = [c for c in inputs if c not in known]
     if unknown or inputs[:2] != known[:2] or len(set(inputs)) != len(inputs):
         raise ValueError(f"--inputs: porosity,f and then any of {', '.join(known[2:])} "
                          f"(each once), got {args.inputs!r}")
+    if "coordination" in inputs and args.homogenization != "window":
+        raise ValueError("--inputs coordination is measured by the window rule only "
+                         "(--homogenization window)")
     path = args.db or default_db_path()
     if not Path(path).exists():
         raise ValueError(f"no database at {path}")
@@ -57,4 +65,4 @@ def cmd_train(args: argparse.Namespace) -> dict:
                             epochs=args.epochs, figures=args.figures,
                             validation=args.validation, inputs=inputs,
                             homogenization=args.homogenization, members=args.members,
-                            test=args.test)
+                            test=args.test, name=args.name)

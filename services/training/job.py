@@ -17,13 +17,11 @@ from .dataset import INPUTS, r_squared, rmse, split_by_rve
 from .figures import plot_all
 from .onnx_predictor import onnx_predictor
 
-MODEL_NAME = "surrogate.onnx"
-
 
 def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
                  figures: Path | None = None, validation: float = 0.2,
                  inputs: tuple[str, ...] = INPUTS, homogenization: str = "hull",
-                 members: int = 1, test: float = 0.0) -> dict:
+                 members: int = 1, test: float = 0.0, name: str = "surrogate") -> dict:
     """Fit, export and register a surrogate. The method's model is the default: (η, f), the
     RVEs as stored (hull), one network, 80/20. A state-aware model names more ``inputs``
     (the stress descriptors), ``homogenization="window"`` (db.export), an ensemble of
@@ -42,6 +40,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
         raise ValueError(f"the database holds {len(data['key']) // 2} RVEs; training needs at "
                          "least 5")
     split = split_by_rve(data, validation, seed, test=test, inputs=inputs)
+    model: Any
     if members > 1:
         model, results = train_ensemble(split, members, seed, epochs)
         result = results[0]
@@ -55,7 +54,7 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
     region = ValidityRegion.from_points(seen[:, :2])
     box_min, box_max = seen.min(axis=0), seen.max(axis=0)
     out = Path(out)
-    model_path = export_onnx(model, out / MODEL_NAME)
+    model_path = export_onnx(model, out / f"{name}.onnx")
     parity = parity_check(model, model_path, box_min, box_max, seed)
     predict = onnx_predictor(model_path)  # one session for the probes and the figures
     probes = probe_inputs(region) if len(inputs) == 2 else _state_probes(seen)

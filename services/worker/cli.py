@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -20,7 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     source.add_argument("--preset", choices=["paper", "paths"],  # campaign.PRESETS (a test)
                         help="paper: the method's 136-RVE grid; paths: 81 RVEs whose strain path "
                              "turns (their stress apart from their fabric)")
-    source.add_argument("--file", type=Path, help="campaign TOML (services/worker/campaign.py)")
+    source.add_argument("--file", type=Path,
+                        help="campaign TOML (format: docs/formats.md, Campaigns)")
     plan.add_argument("--max-specs", type=int, default=MAX_SPECS,
                       help=f"refuse a campaign of more RVEs (default {MAX_SPECS})")
     plan.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
@@ -56,7 +58,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     worker = sub.add_parser("worker", help="start Dask worker processes for a scheduler")
     worker.add_argument("--scheduler", required=True, help="tcp://HOST:PORT")
-    worker.add_argument("--nworkers", type=int, default=1)
+    worker.add_argument("--nworkers", type=int, default=1,
+                        help="worker processes to start (one thread each)")
+    add_json_flag(worker, "print one JSON object on stdout (the scheduler, the processes, "
+                          "the dask worker command) as the workers start, and nothing else")
     worker.set_defaults(func=cmd_worker)
 
 
@@ -152,5 +157,13 @@ def cmd_worker(args: argparse.Namespace) -> dict:
     single_thread()  # the same one-thread set-up as the local processes
     argv = [sys.executable, "-m", "distributed.cli.dask_worker", args.scheduler,
             "--nthreads", "1", "--nworkers", str(args.nworkers), "--no-dashboard"]
+    # this process becomes ``dask worker`` (its logs on stderr) and never returns: what
+    # --json promises is printed here, before the exec
+    if args.json:
+        print(json.dumps({"scheduler": args.scheduler, "nworkers": args.nworkers,
+                          "nthreads": 1, "command": argv}), flush=True)
+    else:
+        print(f"grainheat worker: {args.nworkers} process(es) of one thread for "
+              f"{args.scheduler}", file=sys.stderr, flush=True)
     os.execv(sys.executable, argv)
     return {}

@@ -45,13 +45,14 @@ def _write_lattice(path, columns, rows, overlap_x, overlap_y, turned=False):
 def _by_hand(ax, ay, overlap_x, overlap_y):
     """One disk, one horizontal and one vertical contact per cell ax·ay: η = 1 − πR²/(ax ay)
     (the nominal porosity: each cell holds one disk's area), K̃xx = w_x a_x/(a_x a_y) with the
-    chord w = 2√(R² − (a/2)²) (Eq. 17), σxx = s_n δ_x a_x/(a_x a_y), F = ½ I."""
+    chord w = 2√(R² − (a/2)²) (Eq. 17), σxx = s_n δ_x a_x/(a_x a_y), F = ½ I; two contacts
+    per disk, so the coordination z = 2 n_c / n_d = 4."""
     sn = pair_stiffness(E, R, R)
     wx, wy = 2 * np.sqrt(R**2 - (ax / 2) ** 2), 2 * np.sqrt(R**2 - (ay / 2) ** 2)
     sxx, syy = sn * overlap_x / ay, sn * overlap_y / ax
     return {"porosity": 1 - np.pi * R**2 / (ax * ay), "f": 0.0, "kxx": wx / ay,
             "kyy": wy / ax, "kxy": 0.0, "stress_anisotropy": (sxx - syy) / (sxx + syy),
-            "log_mean_stress": np.log(0.5 * (sxx + syy))}
+            "log_mean_stress": np.log(0.5 * (sxx + syy)), "coordination": 4.0}
 
 
 @pytest.mark.parametrize("overlaps", [(2e-4, 2e-4), (4e-4, 1e-4)])
@@ -74,5 +75,5 @@ def test_turning_the_lattice_by_90_degrees_swaps_xx_and_yy(tmp_path):
     assert b["kyy"] == pytest.approx(a["kxx"], rel=1e-9)
     assert b["f"] == pytest.approx(-a["f"], abs=1e-12)
     assert b["stress_anisotropy"] == pytest.approx(-a["stress_anisotropy"], rel=1e-9)
-    for same in ("porosity", "log_mean_stress"):
+    for same in ("porosity", "log_mean_stress", "coordination"):
         assert b[same] == pytest.approx(a[same], rel=1e-9)

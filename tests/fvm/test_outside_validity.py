@@ -83,7 +83,8 @@ def test_the_human_output_prints_the_warning_first_and_stderr_has_it(tmp_path):
                          timeout=300)
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
-    assert lines[0] == "warnings:" and "outside the surrogate's validity region" in lines[1]
+    assert lines[0].startswith("warning: ")
+    assert "outside the surrogate's validity region" in lines[0]
     assert "WARNING" in run.stderr and "1280 of 1280 cells lie outside" in run.stderr
 
 

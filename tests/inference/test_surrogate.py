@@ -240,7 +240,7 @@ def test_each_array_is_held_to_the_item_limit_on_its_bytes():
 
     body = b'{"porosity": [' + b"0.1," * 9 + b'0.1], "fabric": [0, 0], "conductivity": 1}'
     assert column_over(body, 10) is None and column_over(body, 9) == body.index(b"[")
-    assert column_over(b"[" * 9 + b"," * 50, 10) is None  # not a request: the parser says
+    assert column_over(b"[" * 10 + b"," * 50, 10) is None  # not a request: the parser says
     rng = random.Random(0)
     for _ in range(2000):
         body = bytes(rng.choice(b"[],x") for _ in range(rng.randint(0, 60)))
@@ -256,7 +256,7 @@ def test_each_array_is_held_to_the_item_limit_on_its_bytes():
 
 def _scan(body: bytes, limit: int) -> int | None:
     """The reference: the commas between each ``[`` and the next ``]`` of the whole body."""
-    if body.count(b"[") > 8:
+    if body.count(b"[") > 9:
         return None
     start = body.find(b"[")
     while start >= 0:

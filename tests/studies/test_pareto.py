@@ -44,8 +44,10 @@ def test_quick_pareto_end_to_end():
                           "--quick", "--json"], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     r = json.loads(out.stdout)
-    # FVM: 3 settings × (direct, ann); surrogates: 1 setting × 4 sources; no RVE campaigns
-    assert len(r["points"]) == 10 and not r["refused"] and "rve" not in r["stages"]
+    # FVM: 4 settings × (direct, ann); surrogates: 1 setting × 4 sources; no RVE campaigns
+    assert len(r["points"]) == 12 and not r["refused"] and "rve" not in r["stages"]
+    walled = [p for p in r["points"] if p["grid"]["wall_resistance"]]
+    assert len(walled) == 2 and all(p["grid"]["cells_y"] > 16 for p in walled)
     assert {p["k_source"] for p in r["points"]} == {"direct", "ann", "delaunay", "quadratic"}
     for p in r["points"]:
         assert all(math.isfinite(p[k]) and p[k] >= 0 for k in

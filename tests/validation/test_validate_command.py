@@ -51,7 +51,12 @@ def test_json_has_the_contract_keys_and_shapes(small_run):
         assert all(np.isfinite(result["errors_percent"][run][k]) for k in ("A", "B", "mean"))
     assert result["fvm"]["with_ml"]["coupling"]["provider"] == "http"
     # 400 disks: a box of 0.44 m × 0.087 m, cells of the paper's size: one per sub-region
-    assert result["grid"] == {"nx": 10, "ny": 2, "dt_s": 1.0}
+    grid = result["grid"]
+    assert {k: grid[k] for k in ("nx", "ny", "dt_s")} == {"nx": 10, "ny": 2, "dt_s": 1.0}
+    # two rows of cells leave no room for the wall layer of cells: the small box stays
+    # uniform; the wall layer is measured (one R per column)
+    assert not grid["graded"] and grid["cells_y"] == 2
+    assert len(grid["wall_layer"]["column_layer"]) == 10
     assert result["fvm"]["with_ml"]["coupling"]["cells_sent"] == 20
     assert result["dem"]["energy_balance_residual"] < 1e-9
     assert result["dem"]["scheme"] == "BDF4, error-controlled, 0.0003 K"
@@ -65,10 +70,10 @@ def test_every_stage_is_named_and_the_stages_add_up_to_the_total(small_run):
     result, _, _ = small_run
     walls = dict(result["wall_time_s"])
     total = walls.pop("total")
-    assert list(walls) == ["start", "packing", "subregions", "setup", "dem_heat", "sampling",
-                           "checks", "fvm_without_ml", "service_start", "service_query",
-                           "fvm_with_ml", "service_stop", "comparison", "resolution_check",
-                           "summary", "report"]
+    assert list(walls) == ["start", "packing", "subregions", "wall_layer", "setup", "dem_heat",
+                           "sampling", "checks", "fvm_without_ml", "service_start",
+                           "service_query", "fvm_with_ml", "service_stop", "comparison",
+                           "uncertainty_band", "resolution_check", "summary", "report"]
     assert sum(walls.values()) == pytest.approx(total, abs=1e-6)
     assert min(walls.values()) >= 0
     result["packing"]["file"] = "packing.h5"
@@ -81,6 +86,8 @@ def test_report_files_are_written(small_run):
     report = tmp / "report"
     text = (report / "validation.md").read_text()
     assert "## Errors" in text and "../shared" not in text
+    # it names the folder it was written into, not the shipped docs/
+    assert f"`{report.as_posix()}/validation.json`" in text and "`docs/validation.json`" not in text
     for name in ("packing", "conductivity", "dem_maps", "fvm_maps", "time", "profiles"):
         assert (report / "figures" / f"validation_{name}.png").stat().st_size > 10_000
     assert json.loads((report / "validation.json").read_text())["packing"]["particles"] == 400

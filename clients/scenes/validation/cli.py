@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from grainheat.services.cli_common import add_json_flag, from_flags
+from grainheat.services.rve.packing_flags import add_packing_flags
 
 RECOMMENDED_FVM_TOLERANCE = 0.1  # K: the FVM's local error per step by default (the front of
 # docs/benchmarks.md: the same errors against the DEM as the method's dt = 1 s, 39× fewer steps)
@@ -22,11 +23,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--db", type=Path, default=None,
                    help="database whose newest model is used (default: the shipped one)")
     p.add_argument("--model", type=Path, default=None,
-                   help="the .onnx surrogate (default: the newest in the database, else the "
-                        "shipped db/data/surrogate.onnx)")
+                   help="the .onnx surrogate (default: with --db, the newest in that "
+                        "database; else the shipped state-aware db/data/surrogate_state.onnx, "
+                        "which takes the sub-regions' stress and coordination too)")
     p.add_argument("--packing", type=Path, default=None,
-                   help="the reference packing (default: the shipped "
-                        "db/data/validation_packing.h5)")
+                   help="the reference packing: our HDF5, a LAMMPS data/dump file, a "
+                        "LIGGGHTS dump or a CSV, any origin (docs/formats.md; default: the "
+                        "shipped db/data/validation_packing.h5)")
     p.add_argument("--regenerate", action="store_true",
                    help="remake the reference packing by DEM first (about 1.5 min at full "
                         "size) and write it to --packing")
@@ -53,6 +56,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="local error per step of the DEM heat on the frozen network "
                         "(error-controlled BDF4; default 3e-4 K, within 1e-3 K of a reference "
                         "of 47 000 fine steps)")
+    p.add_argument("--no-wall-resistance", dest="wall_resistance", action="store_false",
+                   help="hold the heated wall at 100 K instead of 100 K behind the packing's "
+                        "wall-layer resistance (measured from its steady network, "
+                        "docs/method.md §6)")
+    p.add_argument("--wall-rule", choices=("columns", "layer", "half_excess"), default=None,
+                   help="the wall layer's resistance: up to the plane two mean diameters "
+                        "in, per sub-region column (default) or over the whole wall, or half "
+                        "the whole box's steady excess")
+    grading = p.add_mutually_exclusive_group()
+    grading.add_argument("--grade-first", type=float, default=None, metavar="M",
+                         help="the FVM's first cell at the heated wall, m, graded up to the "
+                              "uniform cell (default 0.008)")
+    grading.add_argument("--uniform-grid", action="store_true",
+                         help="the uniform 80 × 16 grid, no wall layer")
+    p.add_argument("--grade-ratio", type=float, default=None, metavar="R",
+                   help="growth of consecutive cells in the wall layer (default 1.4)")
     p.add_argument("--coupled-timing", action="store_true",
                    help="also time the explicit coupled DEM of the source for the speed-up "
                         "figure (compiles the whole DEM engine once after an install, ~8 s; "
@@ -65,6 +84,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "one and db/data/packings: three seeds × two preparations) and "
                         "report each and the worst case (not with --packing, --regenerate, "
                         "--out)")
+    add_packing_flags(p)
     add_json_flag(p)
     p.set_defaults(func=cmd_validate, human=summary_text)
 
@@ -72,7 +92,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 PACKING_FLAGS = {"particles": "--particles", "seed": "--seed", "wall_speed": "--wall-speed",
                  "preparation": "--preparation"}
 SETTINGS_FLAGS = {"fvm_tolerance": "--tolerance", "fvm_dt": "--dt",
-                  "heat_tolerance": "--heat-tolerance"}
+                  "heat_tolerance": "--heat-tolerance",
+                  "wall_resistance": "--no-wall-resistance", "wall_rule": "--wall-rule",
+                  "grade_first": "--grade-first", "grade_ratio": "--grade-ratio"}
 
 
 def packing_spec(particles: int | None, seed: int | None, wall_speed: float | None,
@@ -120,20 +142,16 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     started = time.perf_counter()  # the stages' clock: wall_time_s adds up to its total
     # the DEM, the database and the service: imported when the command runs, not at --help
     from grainheat.db.store import default_db_path, default_packing_path
-    from grainheat.services.inference.registry import choose_model
-    from grainheat.services.rve.packing import (
-        command_line,
-        load_packing,
-        make_packing,
-        save_packing,
-    )
+    from grainheat.services.inference.registry import choose_model, state_model_path
+    from grainheat.services.rve.importers import read_packing_from_flags
+    from grainheat.services.rve.packing import command_line, make_packing, save_packing
 
     from .scene import Laps, ValidationSettings, run_validation
 
     log = logging.getLogger("grainheat.validate")
-    if args.suite and (args.packing or args.regenerate or args.out):
-        raise ValueError("--suite runs the shipped packings: not with --packing, "
-                         "--regenerate or --out")
+    if args.suite and (args.packing or args.regenerate):
+        raise ValueError("--suite runs the shipped packings: not with --packing or "
+                         "--regenerate")
     path = args.packing or default_packing_path()
     if not args.regenerate and (args.particles, args.seed, args.wall_speed,
                                 args.preparation) != (None,) * 4:
@@ -147,15 +165,29 @@ def cmd_validate(args: argparse.Namespace) -> dict:
     stepping = {"fvm_dt": args.dt} if args.dt is not None else {"fvm_tolerance": tolerance}
     if args.heat_tolerance is not None:
         stepping["heat_tolerance"] = args.heat_tolerance
+    stepping["wall_resistance"] = args.wall_resistance
+    for name in ("wall_rule", "grade_first", "grade_ratio"):
+        if getattr(args, name) is not None:
+            stepping[name] = getattr(args, name)
+    if args.uniform_grid:
+        stepping["grade_first"] = None
     settings = from_flags(ValidationSettings, SETTINGS_FLAGS,
                           resolution_check=args.out is not None,
                           coupled_timing=args.coupled_timing or args.out is not None,
                           **stepping)
-    model = choose_model(args.model, args.db)
+    model = args.model or (choose_model(None, args.db) if args.db is not None
+                           else state_model_path())
     if not Path(model).is_file():
         raise ValueError(f"no model file at {model}")
     if args.suite:
-        return _run_suite(settings, Path(model), args.db or default_db_path())
+        suite = _run_suite(settings.model_copy(update={"resolution_check": False,
+                                                       "coupled_timing": False}),
+                           Path(model), args.db or default_db_path())
+        if args.out is not None:
+            from .report import write_suite  # noqa: PLC0415 (only when writing)
+
+            suite["files"] = write_suite(Path(args.out), suite, command_line())
+        return suite
     laps = Laps(started)
     laps.lap("start")  # imports, settings, the model's choice
     made = None
@@ -170,8 +202,13 @@ def cmd_validate(args: argparse.Namespace) -> dict:
             bar.close()
         save_packing(packing, path)
         made = packing.provenance
-    else:
-        packing = load_packing(path)
+    else:  # any format, any origin: the scene's frame is the box's (probes relative to it)
+        packing = read_packing_from_flags(path, args).shifted_to_origin()
+        if packing.wall_contacts()[2] == 0 or packing.provenance["source"].get("bounding_box"):
+            raise ValueError(f"{path}: no disk overlaps the bottom wall, which the scene heats "
+                             "(walls from the disks' bounding box only touch them): give the "
+                             "walls the packing was made in (--box, or a CSV's '# box x0 x1 "
+                             "y0 y1')")
     laps.lap("packing")
     bar = StepBar("dem heat")
     try:
@@ -197,10 +234,11 @@ def cmd_validate(args: argparse.Namespace) -> dict:
 
 STAGE_LABELS = {"start": "start (imports, settings)", "packing": "packing", "subregions":
                 "sub-regions", "setup": "DEM set-up", "dem_heat": "DEM heat", "sampling":
-                "DEM sampling", "checks": "checks",
+                "DEM sampling", "wall_layer": "wall layer", "checks": "checks",
                 "fvm_without_ml": "FVM without ML", "service_start": "service wait",
                 "service_query": "service query", "fvm_with_ml": "FVM with ML",
                 "service_stop": "service stop", "comparison": "comparison",
+                "uncertainty_band": "σ band (2 FVM runs)",
                 "resolution_check": "resolution check", "summary": "summary",
                 "report": "report"}
 
@@ -227,28 +265,56 @@ def _run_suite(settings, model: Path, db: Path) -> dict:
                      "errors_percent_resolved": {
                          k: r["errors_percent_resolved"][k] for k in ("without_ml",
                                                                       "with_ml")},
+                     "errors_percent_at_output_times": {
+                         k: r["errors_percent_at_output_times"][k] for k in ("without_ml",
+                                                                             "with_ml")},
+                     "uncertainty": r.get("uncertainty"),
+                     "grid": {k: r["grid"][k] for k in ("nx", "ny", "cells_y", "graded",
+                                                          "first_cell_m", "wall_resistance")},
+                     "wall_time_s": {k: r["wall_time_s"][k] for k in ("fvm_without_ml",
+                                                                       "fvm_with_ml")},
                      "resolved_after_s": r["errors_percent_resolved"]["after_s"]})
-    worst = {k: {q: max(row["errors_percent"][k][q] for row in rows)
-                 for q in ("A", "B", "mean")} for k in ("without_ml", "with_ml")}
-    return {"suite": rows, "worst_percent": worst, "model": str(model)}
+    def worst(view: str) -> dict:
+        return {k: {q: max(row[view][k][q] for row in rows) for q in ("A", "B", "mean")}
+                for k in ("without_ml", "with_ml")}
+
+    return {"suite": rows, "worst_percent": worst("errors_percent"),
+            "worst_percent_resolved": worst("errors_percent_resolved"),
+            "worst_percent_at_output_times": worst("errors_percent_at_output_times"),
+            "model": str(model)}
+
+
+SUITE_VIEWS = (("errors_percent", "max over all times"),
+               ("errors_percent_resolved", "after one cell's diffusion time"),
+               ("errors_percent_at_output_times", "at the output times 500/1000/2000/5000 s"))
 
 
 def suite_text(r: dict) -> str:
-    """The suite's table: max over time of |T_FVM − T_DEM| / 100 K, %."""
-    lines = ["packing                                        σyy/σxx   without ML: A     B  mean"
-             "    with ML: A     B  mean"]
-    for row in r["suite"]:
-        e = row["errors_percent"]
-        ratio = row["wall_stress_ratio_yy_xx"]
-        lines.append(f"{row['packing']:<46} {ratio if ratio is None else f'{ratio:7.2f}'}   "
-                     + "  ".join(f"{e['without_ml'][q]:5.2f}" for q in ("A", "B", "mean"))
-                     + "       " + "  ".join(f"{e['with_ml'][q]:5.2f}"
-                                             for q in ("A", "B", "mean")))
-    w = r["worst_percent"]
-    lines.append("worst: without ML " + " / ".join(f"{q} {w['without_ml'][q]:.2f}" for q in
-                                                   ("A", "B", "mean"))
-                 + " %; with ML " + " / ".join(f"{q} {w['with_ml'][q]:.2f}" for q in
-                                               ("A", "B", "mean")) + " %")
+    """The suite's table, |T_FVM − T_DEM| / 100 K in %, three readings (max over all
+    times, after one cell's diffusion time, at the output times) side by side."""
+    lines = []
+    grids = {(g["nx"], g["cells_y"], g["graded"], g["wall_resistance"])
+             for g in (row["grid"] for row in r["suite"])}
+    for nx, cells_y, graded, wall in sorted(grids):
+        how = "graded at the heated wall" if graded else "uniform"
+        heated = "behind the wall layer's resistance" if wall else "held at 100 K"
+        lines.append(f"grid {nx} × {cells_y} {how}; heated wall {heated}")
+    for view, label in SUITE_VIEWS:
+        lines.append(f"{label}:")
+        lines.append("  packing                                      σyy/σxx   without ML: A"
+                     "     B  mean    with ML: A     B  mean")
+        for row in r["suite"]:
+            e = row[view]
+            ratio = row["wall_stress_ratio_yy_xx"]
+            lines.append(f"  {row['packing']:<44} "
+                         f"{ratio if ratio is None else f'{ratio:7.2f}'}   "
+                         + "  ".join(f"{e['without_ml'][q]:5.2f}" for q in ("A", "B", "mean"))
+                         + "       " + "  ".join(f"{e['with_ml'][q]:5.2f}"
+                                                 for q in ("A", "B", "mean")))
+        w = r["worst_" + view.replace("errors_", "")]
+        lines.append("  worst: without ML " + " / ".join(
+            f"{q} {w['without_ml'][q]:.2f}" for q in ("A", "B", "mean")) + " %; with ML "
+            + " / ".join(f"{q} {w['with_ml'][q]:.2f}" for q in ("A", "B", "mean")) + " %")
     return "\n".join(lines)
 
 
@@ -281,6 +347,19 @@ def summary_text(r: dict) -> str:
         e = late[run]
         lines.append(f"  {run + ', after ' + format(late['after_s'], '.1f') + ' s':42s} "
                      f"{e['A']:6.2f} {e['B']:6.2f} {e['mean']:6.2f}")
+    outputs = r.get("errors_percent_at_output_times") or {}
+    for run in ("without_ml", "with_ml") if outputs else ():
+        e = outputs[run]
+        lines.append(f"  {run + ', at the output times':42s} "
+                     f"{e['A']:6.2f} {e['B']:6.2f} {e['mean']:6.2f}")
+    band = r.get("uncertainty")
+    if band:
+        b, inside = band["band_percent"], band["dem_inside_at_worst_time"]
+        lines.append(f"  with ML, band of K ± σ (σ {band['sigma_percent_of_k']['kxx']:.1f} % of "
+                     f"Kxx, {band['sigma_percent_of_k']['kyy']:.1f} % of Kyy)  "
+                     f"{b['A']:6.2f} {b['B']:6.2f} {b['mean']:6.2f}; the DEM inside it at the "
+                     "worst time: " + ", ".join(f"{q} {'yes' if inside[q] else 'no'}"
+                                                for q in ("A", "B", "mean")))
     w = dict(r["wall_time_s"])
     total = w.pop("total")
     stages = " + ".join(f"{STAGE_LABELS.get(k, k)} {v:.2f}" for k, v in w.items())

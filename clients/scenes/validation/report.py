@@ -39,7 +39,10 @@ def _disks(ax, packing, values=None, cmap="inferno", vmin=0.0, vmax=100.0):
     return coll
 
 
-def _map(ax, fig, table, extent, title, cmap="viridis", fmt="{:.3f}", vmin=None, vmax=None):
+def _map(ax, fig, table, extent, title, cmap="viridis", fmt="{:.3f}", vmin=None, vmax=None,
+         unit=""):
+    """A sub-region table drawn over the box with its values written in; ``unit``: the colour
+    bar's label (the quantity and its unit)."""
     im = ax.imshow(table, origin="lower", extent=extent, cmap=cmap, aspect="equal",
                    vmin=vmin, vmax=vmax)
     rows, cols = table.shape
@@ -50,7 +53,9 @@ def _map(ax, fig, table, extent, title, cmap="viridis", fmt="{:.3f}", vmin=None,
             ax.text(x, y, fmt.format(table[r, c]), ha="center", va="center", fontsize=6,
                     color="w")
     ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, shrink=0.8)
+    ax.set_xlabel("x (m)", fontsize=8)
+    ax.set_ylabel("y (m)", fontsize=8)
+    fig.colorbar(im, ax=ax, shrink=0.8, label=unit)
 
 
 def figure_packing(path: Path, packing, maps, result) -> Path:
@@ -72,9 +77,12 @@ def figure_packing(path: Path, packing, maps, result) -> Path:
     axes[0].set_title(f"reference packing: {packing.n} disks, mean porosity "
                       f"{maps.porosity.mean():.4f}, 10 × 2 sub-regions, probes A and B",
                       fontsize=9)
-    _map(axes[1], fig, maps.porosity, extent, "porosity η per sub-region", fmt="{:.3f}")
+    _map(axes[1], fig, maps.porosity, extent, "porosity η per sub-region", fmt="{:.3f}",
+         unit="η (–)")
     _map(axes[2], fig, maps.scalar_fabric, extent, "fabric f = Fxx − Fyy per sub-region",
-         cmap="coolwarm", fmt="{:+.3f}", vmin=-0.1, vmax=0.1)
+         cmap="coolwarm", fmt="{:+.3f}", vmin=-0.1, vmax=0.1, unit="f (–)")
+    fig.suptitle("Figs. 10–11 — the reference packing, its sub-regions and their η and f",
+                 fontsize=10)
     for ax in axes:
         ax.set_xlabel("x (m)", fontsize=8)
         ax.set_ylabel("y (m)", fontsize=8)
@@ -94,19 +102,22 @@ def figure_conductivity(path: Path, packing, maps, ml_k, inside) -> Path:
     lo = float(min(direct[..., :2].min(), ml_k[..., :2].min()))
     hi = float(max(direct[..., :2].max(), ml_k[..., :2].max()))
     fig, axes = plt.subplots(3, 2, figsize=(12, 5.6))
+    unit = "K (W/(m·K))"
     _map(axes[0, 0], fig, direct[..., 0], extent, "Kxx direct (Eq. 17)", fmt="{:.1f}",
-         vmin=lo, vmax=hi)
+         vmin=lo, vmax=hi, unit=unit)
     _map(axes[0, 1], fig, direct[..., 1], extent, "Kyy direct (Eq. 17)", fmt="{:.1f}",
-         vmin=lo, vmax=hi)
+         vmin=lo, vmax=hi, unit=unit)
     _map(axes[1, 0], fig, ml_k[..., 0], extent, "Kxx from the service", fmt="{:.1f}",
-         vmin=lo, vmax=hi)
+         vmin=lo, vmax=hi, unit=unit)
     _map(axes[1, 1], fig, ml_k[..., 1], extent, "Kyy from the service", fmt="{:.1f}",
-         vmin=lo, vmax=hi)
+         vmin=lo, vmax=hi, unit=unit)
     _map(axes[2, 0], fig, direct[..., 2], extent, "Kxy direct (neglected by the surrogate)",
-         cmap="coolwarm", fmt="{:+.2f}", vmin=-2, vmax=2)
+         cmap="coolwarm", fmt="{:+.2f}", vmin=-2, vmax=2, unit=unit)
     _map(axes[2, 1], fig, inside.astype(float), extent,
          "inside the surrogate's validity region (1) or not (0)", cmap="Greys_r",
-         fmt="{:.0f}", vmin=0, vmax=1)
+         fmt="{:.0f}", vmin=0, vmax=1, unit="inside (1) / outside (0)")
+    fig.suptitle("Fig. 15 — conductivity per sub-region, directly homogenized and from the "
+                 "service", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -120,7 +131,9 @@ def figure_dem_maps(path: Path, packing, heat) -> Path:
     fig, axes = plt.subplots(2, 1, figsize=(10, 4.6))
     for ax, t in zip(axes, (500.0, 1000.0)):
         coll = _disks(ax, packing, heat.snapshots[t])
-        ax.set_title(f"DEM, t = {t:g} s", fontsize=9)
+        ax.set_title(f"Fig. 12 — DEM disk temperatures, t = {t:g} s", fontsize=9)
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("y (m)", fontsize=8)
         fig.colorbar(coll, ax=ax, shrink=0.8, label="T (K)")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -139,7 +152,9 @@ def figure_fvm_maps(path: Path, packing, runs, grid) -> Path:
             ax = axes[row, col]
             im = ax.imshow(runs[name]["arrays"]["fields"][t], origin="lower", extent=extent,
                            cmap="inferno", vmin=0, vmax=100, aspect="equal")
-            ax.set_title(f"{RUN_LABELS[name]}, t = {t:g} s", fontsize=8)
+            ax.set_title(f"Fig. 18 — {RUN_LABELS[name]}, t = {t:g} s", fontsize=8)
+            ax.set_xlabel("x (m)", fontsize=8)
+            ax.set_ylabel("y (m)", fontsize=8)
             fig.colorbar(im, ax=ax, shrink=0.8, label="T (K)")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -176,6 +191,8 @@ def figure_time(path: Path, dem_times, dem_series, runs, errors) -> Path:
         axes[1, col].set_xlabel("t (s)")
         axes[1, col].legend(fontsize=7)
     axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Figs. 16–17 — mean temperature and probes A and B against time, DEM and "
+                 "FVM, and their differences", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -202,6 +219,8 @@ def figure_profiles(path: Path, dem_fields, runs, grid, profiles) -> Path:
         ax.set_xlabel("y (m)" if vertical else "x (m)")
         ax.set_ylabel("T (K)")
     axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Figs. 19–20 — temperature profiles, DEM cell means (markers) against the "
+                 "FVM (lines)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -230,9 +249,83 @@ def write_report(out: Path, result: dict, arrays: ReportArrays, packing) -> dict
     summary_path = Path(out) / "validation.json"
     summary_path.write_text(json.dumps(result, indent=1, default=jsonable) + "\n")
     md = Path(out) / "validation.md"
-    md.write_text(markdown(result, {k: Path(v).relative_to(out) for k, v in files.items()}))
+    md.write_text(markdown(result, {k: Path(v).relative_to(out) for k, v in files.items()},
+                           out))
     return {"report": str(md), "summary": str(summary_path),
             **{k: str(v) for k, v in files.items()}}
+
+
+def _model_text(r: dict) -> str:
+    m = r["model"]
+    cov = m.get("uncertainty")
+    text = (f"`{Path(m['path']).name}`, inputs {', '.join(m['inputs'])}, trained on RVEs "
+            f"measured by the {m.get('homogenization', 'hull')} rule")
+    if cov:
+        text += (f"; its σ held {100 * cov['within_1sd']:.0f} % of the held-out test RVEs "
+                 f"within ±1σ and {100 * cov['within_2sd']:.0f} % within ±2σ")
+    return text
+
+
+def _band_text(r: dict) -> str:
+    u = r.get("uncertainty")
+    if not u:
+        return "- The model gives no σ: no band."
+    b, inside = u["band_percent"], u["dem_inside_at_worst_time"]
+    return (f"- **The band of the surrogate's σ** (σ {u['sigma_percent_of_k']['kxx']:.1f} % of "
+            f"Kxx, {u['sigma_percent_of_k']['kyy']:.1f} % of Kyy; {u['method']}): half-width "
+            f"{b['A']:.2f} % at A, {b['B']:.2f} % at B, {b['mean']:.2f} % for the mean (max over "
+            "time); the DEM lies inside it at the time of the largest error at "
+            + ", ".join(f"{q} {'yes' if inside[q] else 'no'}" for q in ("A", "B", "mean"))
+            + " (inside over " + ", ".join(f"{100 * u['dem_inside_fraction'][q]:.0f} %"
+                                            for q in ("A", "B", "mean"))
+            + " of the compared times). The σ is the RVE-to-RVE scatter at a point; the "
+              "packing's squares differ from the RVEs by a common offset as well, which a "
+              "band of independent scatter does not hold.")
+
+
+def write_suite(out: Path, suite: dict, command: str) -> dict:
+    """``out/validation_suite.md`` (the suite's three error readings side by side, and the
+    σ band per packing) and ``validation_suite.json``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    views = (("errors_percent", "max over all times"),
+             ("errors_percent_resolved", "after one cell's diffusion time"),
+             ("errors_percent_at_output_times", "at the output times 500/1000/2000/5000 s"))
+    head = ["packing", "σyy/σxx"] + [f"{run}: {q} {label}" for label, run in
+                                     (("", "without ML"), ("", "with ML"))
+                                     for q in ("A", "B", "mean")]
+    parts = [f"# The validation scene on the suite of packings\n\nMade by `{command}` with the "
+             f"model `{suite['model']}`: |T_FVM − T_DEM| / 100 K in %, three readings. "
+             "The scene, the packings and the method: docs/validation.md, docs/method.md §6.\n"]
+    for view, label in views:
+        rows = [head]
+        for row in suite["suite"]:
+            e, ratio = row[view], row["wall_stress_ratio_yy_xx"]
+            rows.append([f"`{row['packing']}`", "" if ratio is None else f"{ratio:.2f}"]
+                        + [f"{e[run][q]:.2f}" for run in ("without_ml", "with_ml")
+                           for q in ("A", "B", "mean")])
+        w = suite["worst_" + view.replace("errors_", "")]
+        rows.append(["**worst**", ""] + [f"**{w[run][q]:.2f}**" for run in
+                                         ("without_ml", "with_ml") for q in ("A", "B", "mean")])
+        parts.append(f"## {label[0].upper() + label[1:]}\n\n{_table(rows)}\n")
+    bands = [["packing", "σ/K (Kxx, Kyy) %", "band A / B / mean %",
+              "DEM inside the band at the worst time (A, B, mean)"]]
+    for row in suite["suite"]:
+        u = row.get("uncertainty")
+        if u:
+            inside = u["dem_inside_at_worst_time"]
+            bands.append([f"`{row['packing']}`", "{:.1f}, {:.1f}".format(
+                u["sigma_percent_of_k"]["kxx"], u["sigma_percent_of_k"]["kyy"]),
+                " / ".join(f"{u['band_percent'][q]:.2f}" for q in ("A", "B", "mean")),
+                ", ".join("yes" if inside[q] else "no" for q in ("A", "B", "mean"))])
+    if len(bands) > 1:
+        parts.append("## The band of the surrogate's σ\n\nThe FVM with every sub-region's K "
+                     "at K + σ and at K − σ (together: the widest reading); the band's "
+                     "half-width, max over time.\n\n" + _table(bands) + "\n")
+    (out / "validation_suite.md").write_text("\n".join(parts))
+    (out / "validation_suite.json").write_text(json.dumps(suite, indent=1) + "\n")
+    return {"report": str(out / "validation_suite.md"),
+            "json": str(out / "validation_suite.json")}
 
 
 def _table(rows: list[list[str]]) -> str:
@@ -270,12 +363,32 @@ def _compared_times(r: dict) -> str:
     return f"every step of the DEM heat{steps} that is an FVM step"
 
 
+def grid_text(r: dict) -> str:
+    """Which FVM grid ran, in words."""
+    g = r["grid"]
+    if not g.get("graded"):
+        return f"{g['nx']} × {g['ny']} uniform"
+    return (f"{g['nx']} × {g.get('cells_y', g['ny'])} ({g['nx']} × {g['ny']} graded at the heated "
+            f"wall from {1e3 * g['first_cell_m']:g} mm growing by {g['grade_ratio']:g})")
+
+
+def wall_text(r: dict) -> str:
+    """How the heated wall ran, in words."""
+    g = r["grid"]
+    layer = g.get("wall_layer")
+    if not g.get("wall_resistance") or not layer:
+        return "held at 100 K"
+    how = {"columns": "per sub-region column, their mean", "layer": "whole wall",
+           "half_excess": "half the box's steady excess"}.get(layer["rule"], layer["rule"])
+    return f"100 K behind R = {layer['resistance']:.2e} m²K/W ({how})"
+
+
 def _resolution_text(res: dict | None, r: dict) -> str:
     if not res:
         return ""
     return (f"The same FVM (direct K) on {res['grid']} cells with implicit Euler dt = "
             f"{res['dt_s']:g} s: {res['mean_all']:.2f} % for the mean over all times "
-            f"({r['grid']['nx']} × {r['grid']['ny']}, {fvm_stepping(r)}: "
+            f"({grid_text(r)}, {fvm_stepping(r)}: "
             f"{res['base_mean_all']:.2f} %), its largest difference now at t = "
             f"{res['at_time_s']:g} s, no longer at the start.")
 
@@ -287,7 +400,13 @@ def _steady_text(res: dict | None) -> str:
     return (f"the DEM network carries {100 * (v['ratio'] - 1):+.1f} % of the continuum's heat "
             f"flow vertically (effective K {v['dem_effective_k']:.2f} against "
             f"{v['fvm_effective_k']:.2f} W/(m·K)) and {100 * (h['ratio'] - 1):+.1f} % "
-            f"horizontally ({h['dem_effective_k']:.2f} against {h['fvm_effective_k']:.2f}).")
+            f"horizontally ({h['dem_effective_k']:.2f} against {h['fvm_effective_k']:.2f})."
+            + (" These whole-box figures mix the jumps at the wall contacts and the near-wall "
+               "layer of the maps with the bulk; in the bulk alone (the disks' temperature "
+               "gradient fitted away from every wall, Eq. 17 over the same window) Eq. 17 "
+               f"over-conducts the network by {v['bulk']['eq17_over_network_percent']:+.1f} % "
+               f"vertically and {h['bulk']['eq17_over_network_percent']:+.1f} % horizontally."
+               if "bulk" in v else ""))
 
 
 def _database_text(res: dict | None) -> str:
@@ -330,8 +449,10 @@ def _mechanics_text(provenance: dict) -> str:
             "(`services.rve.packing.restart`).")
 
 
-def markdown(r: dict, figs: dict) -> str:
-    """The report text, from the summary ``r`` (every figure in it comes from ``r``)."""
+def markdown(r: dict, figs: dict, out: Path | str = "docs") -> str:
+    """The report text, from the summary ``r`` (every figure in it comes from ``r``);
+    ``out``: the folder it is written into, which its first lines name."""
+    where = Path(out).as_posix()
     p, sub, dem, err = r["packing"], r["subregions"], r["dem"], r["errors_percent"]
     nan = float("nan")
     prov = p.get("provenance", {})
@@ -345,9 +466,9 @@ def markdown(r: dict, figs: dict) -> str:
         for probe in ("A", "B"):
             temps.append([f"{label}: {probe}", *[f"{block['probes_k'][probe][t]:.3f}"
                                                  for t in times]])
-    errors = [["run", "A (%)", "B (%)", "mean (%)"]] + [
-        [name.replace("_", " "), f"{e['A']:.2f}", f"{e['B']:.2f}", f"{e['mean']:.2f}"]
-        for name, e in err.items()]
+    errors = [["run", "A (%)", "B (%)", "mean (%)", "grid", "heated wall"]] + [
+        [name.replace("_", " "), f"{e['A']:.2f}", f"{e['B']:.2f}", f"{e['mean']:.2f}",
+         grid_text(r), wall_text(r)] for name, e in err.items()]
     rms = [["run", "profile", *[f"RMS at {t} s (K)" for t in times]]]
     for name, block in r["profile_rms_k"].items():
         for prof, values in block.items():
@@ -362,6 +483,7 @@ def markdown(r: dict, figs: dict) -> str:
         "setup": "the FVM grid, the probe windows, the conductance graph",
         "dem_heat": f"DEM heat, frozen network, {dem['scheme']}, {steps_text}, 5000 s",
         "sampling": "the DEM's cell means at the output times",
+        "wall_layer": "the heated wall's layer: the steady network against the continuum",
         "checks": "the explicit pipe-model check"
                   + (" and the coupled-DEM timing" if co else ""),
         "fvm_without_ml": f"FVM without ML (whole run: set-up, factorizations, "
@@ -397,9 +519,9 @@ def markdown(r: dict, figs: dict) -> str:
     steps = prov.get("steps", {})
     return f"""# Validation: a {p['particles']}-disk DEM reference against the FVM
 
-Regenerated by `grainheat validate --out docs` (the packing itself by
-`grainheat validate --regenerate --out docs`); every number below is in this run's
-`docs/validation.json`. The scene is §6 of the method (`docs/method.md`; Rangel, Gimenez,
+Written into `{where}/` by `grainheat validate --out {where}` (the packing itself by
+`grainheat validate --regenerate --out {where}`); every number below is in this run's
+`{where}/validation.json`. The scene is §6 of the method (`docs/method.md`; Rangel, Gimenez,
 Oñate, Franci, *Computers and Geotechnics* 2024): a DEM box heated from below against the
 continuum FVM fed the box's own microstructure, sub-region by sub-region.
 
@@ -459,8 +581,8 @@ singular start, when the bottom jumps to 100 K); energy balance residual
 contact are left out of the mean. Check against the explicit pipe model of the coupled DEM over
 {ex['window_s']:g} s ({ex['explicit_steps']} forward-Euler steps of {ex['explicit_dt_s']:.3g} s):
 largest difference over the disks {ex['max_abs_difference_k']:.4f} K, mean
-{ex['mean_abs_difference_k']:.4f} K. FVM: {r['grid']['nx']} × {r['grid']['ny']} cells,
-{fvm_stepping(r)}, ρc_p = ρs cps (1 − η) per sub-region.
+{ex['mean_abs_difference_k']:.4f} K. FVM: {grid_text(r)} cells,
+{fvm_stepping(r)}, ρc_p = ρs cps (1 − η) per sub-region; the heated wall {wall_text(r)}.
 
 Probes: A = {r['probes_m']['A']} m, B = {r['probes_m']['B']} m. Each reads the window of
 3 × 3 FVM cells centred on the cell that holds the point, in both models: the DEM value is the
@@ -487,15 +609,21 @@ Max over time of |T_FVM − T_DEM| / 100 K, over {_compared_times(r)}:
 The maxima lie at t = {at['without_ml']['mean']:g} s and {at['with_ml']['mean']:g} s for the
 mean, {at['without_ml']['A']:g} s and {at['with_ml']['A']:g} s at A, {at['without_ml']['B']:g} s
 and {at['with_ml']['B']:g} s at B (without / with ML). Over t ≥ {late['after_s']:.1f} s — the
-time heat needs to diffuse across one FVM cell, (H/16)² ρc_p / K̄yy; before it the 80 × 16 grid
-cannot resolve the sudden 100 K at the bottom whatever its K:
+time heat needs to diffuse across one uniform FVM cell, (H/16)² ρc_p / K̄yy; before it a uniform
+grid cannot resolve the sudden 100 K at the bottom whatever its K (the wall layer of cells
+resolves it from a fraction of a second):
 
 {_table(errors_late)}
 
 Why, with the evidence:
 
-- **The mean in the first seconds** is set by the FVM's resolution, not by K: at t = 1–4 s the
-  heat has entered less than one cell. {_resolution_text(res, r)}
+- **The mean in the first seconds** is two things, neither of them K (docs/method.md §6,
+  "The first seconds"): the **grid lag** of a uniform first cell (31.7 mm) that cannot take up
+  the √t heat at t = 1–4 s, cured by graded cells at the heated wall; and the **wall-layer
+  deficit**, the DEM ~0.45 K below a converged continuum from a fraction of a second on (the
+  solid fraction's dip and the wall contacts at the heated wall), modelled by the wall
+  layer's contact resistance. This run: {grid_text(r)}, the heated wall {wall_text(r)}.
+  {_resolution_text(res, r)}
 - **The continuum with Eq. 17's K conducts slightly more than the disks do.** Eq. 17 assumes
   every disk follows the mean temperature gradient (an upper, Voigt-type bound); the network
   relaxes. A steady check on the whole box, 1 K across it: {_steady_text(res)} This is
@@ -503,19 +631,16 @@ Why, with the evidence:
   cancels against the coarse grid's lag. Scaling K uniformly by these ratios does not remove
   it (it moves the error from the mean to B: the bias is not uniform), so it is reported, not
   corrected: the fix is a network-solved homogenization, outside Eq. 17.
-- **With ML against without ML**: the two FVM runs differ only in K. Averaged over the 20
-  sub-regions the service's K differs from the sub-regions' own Eq. 17 K by
+- **With ML against without ML**: the two FVM runs differ only in K. The surrogate
+  ({_model_text(r)}) was fed each sub-region's {", ".join(r["model"]["inputs"])}; averaged over
+  the 20 sub-regions its K differs from the sub-regions' own Eq. 17 K by
   {kdiff['kxx']:+.2f} % (Kxx) and {kdiff['kyy']:+.2f} % (Kyy), the largest single difference
-  {kdiff['largest']:+.1f} %. {_database_text(res)}
-- **At A and B** both runs stay within {_worst_probe(err):.1f} % on this packing: the lateral
-  non-uniformity (Kyy 21–28 W/(m·K) from the middle to the walls) is what makes B heat faster
-  than A, and both
-  runs follow it. On four other full-size packings (seeds 2 and 3, and the method's slower
-  wall speed; BENCHMARKS.md, "Validation scene") the same scene gives 0.1–1.0 % at A and
-  0.1–0.5 % at B without ML, and 0.4–1.8 % and 0.4–1.3 % with ML (the surrogate of the
-  database made with the method's slow walls throughout): the packing-to-packing
-  spread of the comparison is as large as the errors themselves, and the with-ML run carries
-  the (η, f) closure's extra error on top.
+  {kdiff['largest']:+.1f} %. {_database_text(res)} Why it needs more than (η, f), and how its
+  inputs were chosen: docs/method.md §4 and `docs/figures/descriptors.md`.
+{_band_text(r)}
+- **Over a suite of packings** (three seeds × two preparations; `grainheat validate --suite
+  --out docs` writes `docs/validation_suite.md` with all three readings): the packing-to-packing
+  spread of the comparison is as large as the errors themselves, so one packing proves little.
 
 RMS difference along the profiles (FVM cells against the DEM cell means):
 

@@ -16,7 +16,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
@@ -24,11 +24,13 @@ import scipy.sparse.linalg as spla
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
 
 from grainheat.clients.api.client import ConductivityClient
-from grainheat.clients.fvm.grid import Grid
+from grainheat.clients.fvm.grid import aligned_wall_layer
 from grainheat.clients.fvm.operators import BoundaryCondition
 from grainheat.clients.fvm.scene import (
+    BoundarySpec,
     ConductivitySpec,
     DomainSpec,
+    GradeSpec,
     GridSpec,
     MaterialSpec,
     MicrostructureSpec,
@@ -56,11 +58,16 @@ from grainheat.services.rve.packing import Packing
 from grainheat.services.rve.subregions import SubregionMaps, homogenize_subregions
 
 from .sampling import CellSampler, cell_of_disks, nearest_index
+from .wall_layer import WallLayer
+from .wall_layer import measure as measure_wall_layer
 
 BASE_SCENE = Path(__file__).resolve().parent.parent / "baseline_isotropic.toml"
 ROWS, COLUMNS = 2, 10
 OUTPUT_TIMES = (500.0, 1000.0, 2000.0, 5000.0)
 TEMPERATURE_SCALE = 100.0  # K, the bottom wall's temperature: errors are in % of it
+GRADE_FIRST, GRADE_RATIO = 0.008, 1.4  # m, -: the FVM grid's wall layer (docs/method.md §6:
+# the mean within 0.15 % from t = 0 on every packing of the suite, the FVM stage 1.6× the
+# uniform grid's)
 
 
 class Laps:
@@ -126,10 +133,25 @@ class ValidationSettings(BaseModel):
                                                       "finer grid, dt / 4")
     probe_window: int = Field(3, ge=1, description="a probe averages the window × window "
                                                    "cells around the point (odd)")
-    probe_a: tuple[float, float] | None = Field(None, description="m; None: (W/2, 0.4 m) "
-                                                                  "scaled to the box")
-    probe_b: tuple[float, float] | None = Field(None, description="m; None: (0.08 m, 0.4 m) "
-                                                                  "scaled to the box")
+    probe_a: tuple[float, float] | None = Field(None, description="m from the box's lower-"
+                                                                  "left corner; None: (W/2, "
+                                                                  "0.4 m) scaled to the box")
+    probe_b: tuple[float, float] | None = Field(None, description="m from the box's lower-"
+                                                                  "left corner; None: (0.08 m, "
+                                                                  "0.4 m) scaled to the box")
+    wall_resistance: bool = Field(True, description="the heated wall as 100 K behind the "
+                                                    "packing's wall-layer resistance "
+                                                    "(wall_layer.py) instead of held at 100 K")
+    wall_rule: Literal["columns", "layer", "half_excess"] = Field(
+        "columns", description="the wall layer's R (wall_layer.py): up to the plane two "
+                               "diameters in per sub-region column, the same over the whole "
+                               "wall, or half the whole box's steady excess")
+    grade_first: float | None = Field(GRADE_FIRST, gt=0, description="m: the FVM's first cell "
+                                                                     "at the heated wall, "
+                                                                     "graded up to the uniform "
+                                                                     "cell; None: uniform")
+    grade_ratio: float = Field(GRADE_RATIO, gt=1.0, le=2.0, description="growth of its "
+                                                                        "consecutive cells")
 
     @field_validator("fvm_dt")
     @classmethod
@@ -169,21 +191,52 @@ def probe_window_cells(grid, cell: int, window: int) -> np.ndarray:
     return (rows[:, None] * grid.nx + cols[None, :]).ravel()
 
 
+def grid_spec(width: float, height: float, settings: ValidationSettings) -> GridSpec:
+    """The FVM grid: ``settings``' nx × ny uniform cells, the bottom ones replaced, with
+    ``grade_first``, by a wall layer from that first cell growing by ``grade_ratio`` that
+    fills whole uniform cells (:func:`..fvm.grid.aligned_wall_layer`): above it every face is
+    the uniform grid's, so the probe windows and the DEM's cells there are the same squares.
+    A box whose layer would span more than half its uniform cells (a small one), or whose
+    cells are finer than the first cell, stays uniform (``grid.graded`` in the summary)."""
+    assert settings.nx is not None and settings.ny is not None  # filled in by the caller
+    if settings.grade_first is None:
+        return GridSpec(nx=settings.nx, ny=settings.ny)
+    cell = height / settings.ny
+    try:
+        k, m = aligned_wall_layer(cell, settings.grade_first, settings.grade_ratio)
+    except ValueError:  # cells already finer than the first one
+        return GridSpec(nx=settings.nx, ny=settings.ny)
+    if 2 * k > settings.ny:  # a small box: the layer would fill most of it; stay uniform
+        return GridSpec(nx=settings.nx, ny=settings.ny)
+    return GridSpec(nx=settings.nx, ny=settings.ny - k + m,
+                    grade=GradeSpec(side="bottom", first=settings.grade_first,
+                                    ratio=settings.grade_ratio, span=k * cell, cells=m))
+
+
 def fvm_scene(packing: Packing, maps: SubregionMaps, settings: ValidationSettings,
-              probes: dict, conductivity, cell_probes: dict | None = None):
+              probes: dict, conductivity, cell_probes: dict | None = None, wall=None):
     """The FVM scene of the validation box with the sub-regions' (η, f) and ``conductivity``
-    (a :class:`ConductivitySpec`): the baseline scene's boundary and initial conditions."""
+    (a :class:`ConductivitySpec`): the baseline scene's boundary and initial conditions, on
+    :func:`grid_spec`'s grid; with ``wall`` (a :class:`.wall_layer.WallLayer`) and
+    ``settings.wall_resistance`` the heated wall is its 100 K behind the wall layer's R."""
     m = packing.spec.material
     base, _ = load_scene(BASE_SCENE)
     w, h = packing.spec.width, packing.spec.height
+    boundary = dict(base.boundary)
+    if wall is not None and settings.wall_resistance and wall.resistance > 0:
+        boundary["bottom"] = BoundarySpec(kind="convective", value=TEMPERATURE_SCALE,
+                                          h=wall.conductance)
     return base.model_copy(update={
         "domain": DomainSpec(lx=w, ly=h),
-        "grid": GridSpec(nx=settings.nx, ny=settings.ny),
+        "grid": grid_spec(w, h, settings),
+        "boundary": boundary,
         "material": MaterialSpec(density=m.density, heat_capacity=m.heat_capacity,
                                  conductivity=m.conductivity),
-        "microstructure": MicrostructureSpec(kind="subregions",
-                                             porosity=maps.porosity.tolist(),
-                                             fabric=maps.scalar_fabric.tolist()),
+        "microstructure": MicrostructureSpec(
+            kind="subregions", porosity=maps.porosity.tolist(),
+            fabric=maps.scalar_fabric.tolist(),
+            stress=None if maps.stress is None else maps.stress.tolist(),
+            coordination=maps.coordination.tolist()),
         "conductivity": conductivity,
         "time": TimeSpec(dt=settings.fvm_dt, end=settings.t_end, scheme=settings.fvm_scheme,
                          tolerance=settings.fvm_tolerance),
@@ -214,14 +267,26 @@ class DemReference:
     walls: dict  # s, the stages' wall times (subregions, setup, dem_heat, sampling)
     dem_fields: dict  # output time s -> the DEM's cell means on the grid, K [ny, nx]
     profiles: dict  # profile name -> (rows, columns) of its cells
+    wall: WallLayer | None = None  # the heated wall's layer (settings.wall_resistance)
+
+
+def grid_summary(reference: DemReference) -> dict:
+    """Which grid and heated wall ran: the cells up (nx, ny above are the uniform grid's),
+    the first cell and ratio of the wall layer, and the wall layer's resistance if on."""
+    settings, grid, wall = reference.settings, reference.grid, reference.wall
+    on = wall is not None and settings.wall_resistance and wall.resistance > 0
+    graded = int(grid.ny) != settings.ny
+    return {"cells_y": int(grid.ny), "first_cell_m": float(grid.dy[0]), "graded": graded,
+            "grade_ratio": settings.grade_ratio if graded else None,
+            "wall_resistance": bool(on),
+            "wall_layer": None if wall is None else wall.summary()}
 
 
 def probe_layout(packing: Packing, settings: ValidationSettings):
     """The scene's FVM grid (``settings``' nx × ny), its probe points, their window cells and
     the cell of each disk centre; refuses a grid whose probe windows hold no disk."""
     w, h = packing.spec.width, packing.spec.height
-    assert settings.nx is not None and settings.ny is not None  # filled in by the caller
-    grid = Grid.uniform(w, h, settings.nx, settings.ny)
+    grid = grid_spec(w, h, settings).build(w, h)
     probes = probe_points(w, h, settings)
     windows = [probe_window_cells(grid, grid.nearest_cell(*p), settings.probe_window)
                for p in probes.values()]
@@ -239,6 +304,7 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     stages are booked on ``laps`` (a new clock if None) and kept in ``walls``."""
     laps = laps or Laps()
     settings = settings or ValidationSettings()
+    packing = packing.shifted_to_origin()  # the box's frame: probes and grid relative to it
     spec, material = packing.spec, packing.spec.material
     w, h = spec.width, spec.height
     per = max(1, round(8 * w / 2.5384))  # cells per sub-region side, 8 on the paper's box
@@ -247,12 +313,19 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     walls = {}
 
     # 3. the local microstructure
+    # (with the Love–Weber stress of the contacts' elastic normal forces, the state-aware
+    # model's inputs, measured as the database's RVEs are: db.export.window_measures)
     maps = homogenize_subregions(packing.position, packing.radius, packing.pairs,
-                                 (0.0, w, 0.0, h), ROWS, COLUMNS)
+                                 (0.0, w, 0.0, h), ROWS, COLUMNS,
+                                 young_modulus=material.young_modulus)
     walls["subregions"] = laps.lap("subregions")
 
     # 2. the DEM heat solution, sampled on the FVM grid
     grid, probes, windows, cell_of_disk = probe_layout(packing, settings)
+    wall = None
+    if settings.wall_resistance:  # the steady network against the continuum (wall_layer.py)
+        wall = measure_wall_layer(packing, maps, grid, COLUMNS, settings.wall_rule)
+        walls["wall_layer"] = laps.lap("wall_layer")
     graph = heated_graph(packing, material, TEMPERATURE_SCALE)
     area = np.pi * packing.radius**2
     walls["setup"] = laps.lap("setup")
@@ -267,7 +340,7 @@ def dem_reference(packing: Packing, settings: ValidationSettings | None = None,
     walls["sampling"] = laps.lap("sampling")
     return DemReference(settings=settings, maps=maps, grid=grid, probes=probes,
                         windows=windows, heat=heat, sampler=sampler, graph=graph, walls=walls,
-                        dem_fields=dem_fields, profiles=profiles)
+                        dem_fields=dem_fields, profiles=profiles, wall=wall)
 
 
 def run_fvm(packing: Packing, reference: DemReference, conductivity,
@@ -282,7 +355,8 @@ def run_fvm(packing: Packing, reference: DemReference, conductivity,
                    for name, window in zip(reference.probes, reference.windows)
                    for k, c in enumerate(window)}
     return run_scene(fvm_scene(packing, reference.maps, settings, reference.probes,
-                               conductivity, cell_probes), BASE_SCENE.parent, keep_arrays=True)
+                               conductivity, cell_probes, reference.wall), BASE_SCENE.parent,
+                     keep_arrays=True)
 
 
 def direct_conductivity(packing: Packing, maps: SubregionMaps):
@@ -294,7 +368,9 @@ def direct_conductivity(packing: Packing, maps: SubregionMaps):
 
 
 def resolved_after(packing: Packing, reference: DemReference) -> float:
-    """s: the time by which heat has diffused across one FVM cell (module docstring)."""
+    """s: the time by which heat has diffused across one uniform FVM cell, H/ny (module
+    docstring; the same on a graded grid, whose wall layer resolves the start sooner, so the
+    error views stay comparable)."""
     material, maps, ny = packing.spec.material, reference.maps, reference.settings.ny
     assert ny is not None  # dem_reference fills it in
     alpha = np.mean(material.conductivity * maps.conductivity[..., 1]) / (
@@ -307,8 +383,9 @@ def compare(packing: Packing, reference: DemReference, run: dict,
     """The errors of one FVM ``run`` (from :func:`run_fvm` with ``settings``' stepping)
     against the DEM reference (module docstring). Adds the probe-window means and the
     sampled series, the times compared and the fields to ``run["arrays"]``. Returns
-    ``errors`` and ``errors_resolved`` (% of 100 K, A, B and the mean), ``profile_rms_k``
-    and ``probes_k``."""
+    ``errors``, ``errors_resolved`` and ``errors_at_output_times`` (% of 100 K, A, B and
+    the mean: max over all times, after one cell's diffusion time, at the output times),
+    ``profile_rms_k`` and ``probes_k``."""
     settings = settings or reference.settings
     heat, probes, windows, grid = (reference.heat, reference.probes, reference.windows,
                                    reference.grid)
@@ -349,8 +426,16 @@ def compare(packing: Packing, reference: DemReference, run: dict,
     arrays["sampled"] = fvm_series
     arrays["compared_times"] = times
     arrays["dem_sampled"] = dem_series
+    outputs = np.asarray(OUTPUT_TIMES, dtype=float)
     return {"errors": errors,
             "errors_resolved": {key: float(d[late].max()) for key, d in diffs.items()},
+            # the third reading: only the output times (the paper's figures), both series
+            # interpolated there (the FVM steps onto them; the DEM's cubic in between)
+            "errors_at_output_times": {
+                key: float(100.0 * np.max(np.abs(np.interp(outputs, times, fvm_series[key])
+                                                 - np.interp(outputs, times,
+                                                             dem_series[key])))
+                           / TEMPERATURE_SCALE) for key in ("A", "B", "mean")},
             "profile_rms_k": {
                 p: {f"{t:g}": _rms(fields[t][rows, cols] - dem_fields[t][rows, cols])
                     for t in OUTPUT_TIMES} for p, (rows, cols) in reference.profiles.items()},
@@ -375,6 +460,7 @@ class ServiceAnswer:
     conductivity: np.ndarray  # [ROWS, COLUMNS, 3] (Kxx, Kyy, Kxy), W/(m·K)
     inside: np.ndarray  # [ROWS, COLUMNS] bool: (η, f) inside the model's validity region
     card: dict
+    sd: np.ndarray | None = None  # [ROWS, COLUMNS, 3] σ of K, W/(m·K), if the model has it
 
 
 @dataclass(frozen=True)
@@ -463,8 +549,11 @@ def run_with_ml(packing: Packing, reference: DemReference, service: BackgroundSe
         _, url = service.wait()
         laps.lap("service_start")
         with ConductivityClient(url) as client:
+            stress = None if maps.stress is None else maps.stress.reshape(-1, 3)
             answer = client.conductivity(maps.porosity.ravel(), maps.scalar_fabric.ravel(),
-                                         packing.spec.material.conductivity, settings.outside)
+                                         packing.spec.material.conductivity, settings.outside,
+                                         stress=stress,
+                                         coordination=maps.coordination.ravel())
             card = client.model()
         ml = ConductivitySpec(provider="http", url=url, outside=settings.outside)
         laps.lap("service_query")
@@ -473,8 +562,49 @@ def run_with_ml(packing: Packing, reference: DemReference, service: BackgroundSe
     finally:
         service.close()
         laps.lap("service_stop")
+    sd = None if answer.k_sd is None else np.asarray(answer.k_sd).reshape(ROWS, COLUMNS, 3)
     return run, ServiceAnswer(np.asarray(answer.conductivity).reshape(ROWS, COLUMNS, 3),
-                              np.asarray(answer.inside).reshape(ROWS, COLUMNS), card)
+                              np.asarray(answer.inside).reshape(ROWS, COLUMNS), card, sd)
+
+
+def uncertainty_band(packing: Packing, reference: DemReference, ml_run: dict,
+                     answer: ServiceAnswer) -> dict | None:
+    """The FVM temperature band that the model's σ of K implies (issue 21): two more runs,
+    with every sub-region's Kxx and Kyy at K + σ and at K − σ (Kxy as answered) — the band if
+    the sub-regions' errors are fully correlated, the wider reading — compared at the "with
+    ML" run's times. Per point (A, B, the mean): the band's half-width, max over time, % of
+    100 K; the share of the compared times at which the DEM lies inside the band; and
+    whether it does at the time of the largest error. None if the model gives no σ."""
+    if answer.sd is None:
+        return None
+    times = np.asarray(ml_run["arrays"]["compared_times"])
+    dem = ml_run["arrays"]["dem_sampled"]
+    series = {}
+    for sign in (1.0, -1.0):
+        k = answer.conductivity + sign * answer.sd * np.array([1.0, 1.0, 0.0])
+        run = run_fvm(packing, reference, ConductivitySpec(
+            provider="field", kxx=k[..., 0].tolist(), kyy=k[..., 1].tolist(),
+            kxy=answer.conductivity[..., 2].tolist()))
+        compare(packing, reference, run)
+        arrays = run["arrays"]
+        series[sign] = {key: np.interp(times, arrays["compared_times"], arrays["sampled"][key])
+                        for key in ("A", "B", "mean")}
+    out: dict[str, Any] = {
+        "method": "FVM runs at K + σ and K − σ in every sub-region together",
+        "sigma_percent_of_k": {
+            axis: float(100 * np.mean(answer.sd[..., c] / answer.conductivity[..., c]))
+            for c, axis in enumerate(("kxx", "kyy"))},
+        "band_percent": {}, "dem_inside_fraction": {}, "dem_inside_at_worst_time": {}}
+    ml = ml_run["arrays"]["sampled"]
+    for key in ("A", "B", "mean"):
+        lo = np.minimum(series[1.0][key], series[-1.0][key])
+        hi = np.maximum(series[1.0][key], series[-1.0][key])
+        inside = (dem[key] >= lo) & (dem[key] <= hi)
+        worst = int(np.argmax(np.abs(np.asarray(ml[key]) - dem[key])))
+        out["band_percent"][key] = float(100 * np.max(hi - lo) / 2 / TEMPERATURE_SCALE)
+        out["dem_inside_fraction"][key] = float(inside.mean())
+        out["dem_inside_at_worst_time"][key] = bool(inside[worst])
+    return out
 
 
 def resolution_check(packing: Packing, reference: DemReference, base_mean_error: float,
@@ -488,7 +618,8 @@ def resolution_check(packing: Packing, reference: DemReference, base_mean_error:
                                        "fvm_dt": settings.fvm_dt / 4, "fvm_tolerance": None})
     t0 = time.perf_counter()
     direct = direct_conductivity(packing, maps)
-    arrays = run_scene(fvm_scene(packing, maps, fine, reference.probes, direct),
+    arrays = run_scene(fvm_scene(packing, maps, fine, reference.probes, direct,
+                                 wall=reference.wall),
                        BASE_SCENE.parent, keep_arrays=True)["arrays"]
     if heat.fixed_steps:  # the DEM steps that are fine steps
         step_of = heat.times / fine.fvm_dt
@@ -575,6 +706,7 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     in the background first (:class:`BackgroundService`), so its start-up overlaps the DEM
     stages; service_start is what is left to wait of it."""
     laps = laps or Laps()
+    packing = packing.shifted_to_origin()  # the box's frame: probes and grid relative to it
     service = BackgroundService(model)
     try:
         reference = dem_reference(packing, settings, progress, laps)
@@ -598,8 +730,10 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     errors: dict[str, dict[str, Any]] = {}
     errors_late: dict[str, dict[str, float]] = {}
     profile_rms: dict[str, dict] = {}
+    errors_outputs: dict[str, dict[str, float]] = {}
     for name, run in runs.items():
         c = compare(packing, reference, run)
+        errors_outputs[name] = c["errors_at_output_times"]
         errors[name], errors_late[name], profile_rms[name] = (c["errors"],
                                                               c["errors_resolved"],
                                                               c["profile_rms_k"])
@@ -609,6 +743,9 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                              "scheme": run["scheme"], "stepping": run["stepping"],
                              "coupling": run["coupling"], "solver": run["solver"]}
     laps.lap("comparison")
+    band = uncertainty_band(packing, reference, runs["with_ml"], answer)
+    if band is not None:
+        laps.lap("uncertainty_band")
     resolution = None
     if settings.resolution_check:
         resolution = resolution_check(packing, reference, errors["without_ml"]["mean"],
@@ -621,7 +758,8 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
                     "converged": packing.provenance.get("equilibrium", {}).get("converged"),
                     "key": spec.key()},
         "subregions": _subregion_summary(packing, maps, answer, settings.outside),
-        "grid": {"nx": settings.nx, "ny": settings.ny, "dt_s": settings.fvm_dt},
+        "grid": {"nx": settings.nx, "ny": settings.ny, "dt_s": settings.fvm_dt,
+                 **grid_summary(reference)},
         "probes_m": {name: list(p) for name, p in probes.items()},
         "probe_cells": {name: [int(c) for c in w] for name, w in zip(probes,
                                                                    reference.windows)},
@@ -630,9 +768,15 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
         "errors_percent": errors,
         "errors_percent_resolved": {"after_s": resolved_after(packing, reference),
                                     **errors_late},
+        "errors_percent_at_output_times": {"times_s": list(OUTPUT_TIMES), **errors_outputs},
         "profile_rms_k": profile_rms,
         **({"resolution_check": resolution} if resolution else {}),
-        "model": {"sha256": answer.card.get("sha256"), "path": str(model)},
+        **({"uncertainty": band} if band else {}),
+        "model": {"sha256": answer.card.get("sha256"), "path": str(model),
+                  "inputs": (answer.card.get("inputs") or {}).get("columns",
+                                                                 ["porosity", "f"]),
+                  "homogenization": answer.card.get("homogenization", "hull"),
+                  "uncertainty": (answer.card.get("uncertainty") or {}).get("coverage_test")},
         "speedup": _speedup(heat.wall_time, runs["without_ml"], checks.coupled),
         "wall_time_s": walls,
     }
@@ -714,8 +858,31 @@ def steady_check(packing: Packing, maps: SubregionMaps, grid) -> dict:
         q_fvm = float(np.sum(g * (1.0 - t_fvm[first])))
         out[name] = {"dem_w_per_m": q_dem, "fvm_w_per_m": q_fvm, "ratio": q_dem / q_fvm,
                      "dem_effective_k": q_dem * length / span,
-                     "fvm_effective_k": q_fvm * length / span}
+                     "fvm_effective_k": q_fvm * length / span,
+                     "bulk": _bulk_conductivity(packing, t_dem, q_dem / span,
+                                                1 if name == "vertical" else 0)}
     return out
+
+
+def _bulk_conductivity(packing: Packing, t_dem: np.ndarray, flux: float, axis: int) -> dict:
+    """The network's own conductivity in the bulk, away from every wall, against Eq. 17's
+    over the same window: the heat flux (W/m², the wall's) over the disks' temperature
+    gradient fitted by least squares in the middle half along the flow and the middle 80 %
+    across it (no wall contact, no near-wall layer in either), W/(m·K)."""
+    w, h = packing.spec.width, packing.spec.height
+    if axis == 1:
+        lo, hi = np.array([0.1 * w, 0.25 * h]), np.array([0.9 * w, 0.75 * h])
+    else:
+        lo, hi = np.array([0.25 * w, 0.1 * h]), np.array([0.75 * w, 0.9 * h])
+    x = packing.position
+    inside = np.all((x >= lo) & (x <= hi), axis=1) & (t_dem > 1e-9)  # rattlers stay at 0
+    gradient = float(np.polyfit(x[inside, axis], t_dem[inside], 1)[0])
+    k_network = flux / abs(gradient)
+    window = homogenize_subregions(x, packing.radius, packing.pairs,
+                                   (lo[0], hi[0], lo[1], hi[1]), 1, 1)
+    k_eq17 = packing.spec.material.conductivity * float(window.conductivity[0, 0, axis])
+    return {"network_k": k_network, "eq17_k": k_eq17,
+            "eq17_over_network_percent": 100.0 * (k_eq17 / k_network - 1.0)}
 
 
 def profile_cells(grid, probes: dict, height: float) -> dict:

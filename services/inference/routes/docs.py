@@ -49,14 +49,21 @@ def openapi_document(app: FastAPI) -> dict:
             "type": "object", "properties": {"detail": {"type": "string"}}}}}
         schema["paths"][PATH] = {"post": {
             "operationId": "conductivity",
-            "summary": "K for a batch of (η, f or F, k)",
+            "summary": "K for a batch of (η, f or F, k, and the stress and the coordination "
+                       "where the model needs them)",
             "requestBody": {"required": True, "content": {
                 "application/json": {"schema": {"$ref": refs.format(
                     model="ConductivityRequest")}},
                 BINARY: {"schema": {"type": "string", "format": "binary", "description":
-                                    "little-endian float64 columns; headers "
-                                    "X-Grainheat-Items, X-Grainheat-Columns, "
-                                    "X-Grainheat-Outside"}}}},
+                                    "little-endian float64 columns porosity, fabric (or "
+                                    "fabric_xx, fabric_yy, fabric_xy), optionally "
+                                    "stress_xx, stress_yy, stress_xy (Pa), optionally "
+                                    "coordination (contacts per disk), then "
+                                    "conductivity; headers X-Grainheat-Items, "
+                                    "X-Grainheat-Columns, X-Grainheat-Outside. The answer: "
+                                    "kxx, kyy, kxy (float64), inside (bytes), then kxx_sd, "
+                                    "kyy_sd, kxy_sd (float64) from a model with an "
+                                    "uncertainty output"}}}},
             "responses": {
                 "200": {"description": "K = k·K̃ per item (W/(m·K)) and the inside flags",
                         "content": {"application/json": {"schema": {"$ref": refs.format(
@@ -65,7 +72,8 @@ def openapi_document(app: FastAPI) -> dict:
                     ("400", "malformed body"), ("401", "missing or wrong token"),
                     ("408", "the body came too slowly"), ("413", "too large"),
                     ("415", "unsupported content type"),
-                    ("422", "invalid values, or outside the region under reject"),
+                    ("422", "invalid values, a stress or coordination the model needs "
+                            "missing, or outside the region under reject"),
                     ("503", "no model yet"))}}}}
         app.openapi_schema = schema
     return app.openapi_schema

@@ -20,12 +20,17 @@ def healthz() -> dict:
 def readyz(holder: ModelDep) -> JSONResponse:
     """Ready: the model serving now, which passed its card, probe and positivity checks; 503
     ``degraded`` once it has answered K̃ ≤ 0 inside its validity region (answers withheld,
-    ``grainheat_withheld_items_total``) until another model is swapped in."""
+    ``grainheat_withheld_items_total``) until another model is swapped in. It also says what
+    the model takes and gives: ``inputs`` (the network's columns), ``request_fields`` (what a
+    request must give: ``stress`` too for a model of the stress, ``coordination`` for one of the
+    coordination) and ``k_sd`` (whether answers
+    carry σ of K)."""
     current = holder.current
     body = {"status": "degraded" if current.faults else "ready",
             "model_sha256": current.sha256, "card_sha256": current.card_sha256,
             "model_file": current.path.name, "swaps": holder.swaps,
-            "withheld_answers": current.faults}
+            "withheld_answers": current.faults, "inputs": list(current.columns),
+            "request_fields": current.request_fields, "k_sd": bool(current.uncertainty)}
     return JSONResponse(body, status_code=503 if current.faults else 200)
 
 
