@@ -220,7 +220,8 @@ def run_mutant(m: Mutant, cache: str) -> tuple[bool, float, str]:
     try:
         path.write_text(text.replace(m.old, m.new))
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+        out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-n", "0",
+                              "-p", "no:cacheprovider",
                               *m.tests], cwd=ROOT, env=env, capture_output=True, text=True,
                              timeout=900)
     finally:
