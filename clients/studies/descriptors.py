@@ -39,7 +39,7 @@ from grainheat.db.export import dataset
 from grainheat.db.store import Store
 from grainheat.services.rve.packing import Packing, load_packing
 from grainheat.services.rve.subregions import homogenize_subregions
-from grainheat.services.training.dataset import r_squared, split_by_rve
+from grainheat.services.training.dataset import finite_rows, r_squared, split_by_rve
 
 STATE = ("porosity", "f", "stress_anisotropy", "log_mean_stress")
 # name: (inputs, how the RVEs are measured (db.export.HOMOGENIZATIONS), ensemble members)
@@ -100,7 +100,7 @@ def run_descriptor_study(db: Path, packings: list[Path], seed: int = 0, epochs: 
     rows = []
     for name, (inputs, rule, members) in CANDIDATES.items():
         say(f"training on ({name})")
-        data = datasets[rule]
+        data, _ = finite_rows(datasets[rule], inputs)  # (none in the shipped database)
         split = split_by_rve(data, validation, seed, test=test, inputs=inputs)
         if members > 1:
             ensemble, _ = train_ensemble(split, members, seed, epochs)

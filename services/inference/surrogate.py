@@ -291,8 +291,8 @@ class Surrogate:
                 lowest = -np.inf  # a σ < 0 or NaN: as wrong as a K̃ ≤ 0
         if not lowest > 0:
             good = np.all(kt > 0, axis=1)
-            if self.uncertainty:
-                good &= np.all(results[1] >= 0, axis=1)
+            if self.uncertainty:  # a σ < 0, NaN or ±inf is as wrong as a K̃ ≤ 0
+                good &= np.all(np.isfinite(results[1]) & (results[1] >= 0), axis=1)
             bad = np.nonzero(~good)[0]
             if mode == "extrapolate" and not np.any(inside[bad]):
                 raise NonPhysicalError(bad)

@@ -366,7 +366,12 @@ def read_csv(path: Path) -> RawPacking:
         if not text:
             continue
         if text.startswith("#"):
-            words = text[1:].replace(",", " ").split()
+            words = text[1:].replace(",", " ").replace(":", " ").replace("=", " ").split()
+            key = words[0].lower() if words else ""
+            if key in ("units", "box") and not (len(words) == 2 if key == "units"
+                                                 else len(words) == 5):
+                raise PackingFileError(path, number, "a units comment is '# units mm' and a "
+                                       "box comment '# box x0 x1 y0 y1' (m or the units)")
             if words and words[0].lower() == "box":
                 if len(words) != 5:
                     raise PackingFileError(path, number, "a box comment is '# box x0 x1 y0 y1'")

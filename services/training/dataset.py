@@ -44,6 +44,18 @@ def inputs_targets(data: dict, inputs: tuple[str, ...] = INPUTS) -> tuple[np.nda
             np.column_stack([data["kxx"], data["kyy"]]))
 
 
+def finite_rows(data: dict, inputs: tuple[str, ...] = INPUTS) -> tuple[dict, list[str]]:
+    """The dataset without the RVEs (both twins) whose inputs or targets are not finite — a
+    window without load has no ln p —, and the keys left out (the caller says so)."""
+    x, y = inputs_targets(data, inputs)
+    bad_rows = ~(np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(y), axis=1))
+    bad = sorted(set(np.asarray(data["key"])[bad_rows].tolist()))
+    if not bad:
+        return data, []
+    keep = ~np.isin(data["key"], bad)
+    return {c: np.asarray(v)[keep] for c, v in data.items()}, bad
+
+
 def split_by_rve(data: dict, validation: float = 0.2, seed: int = 0, test: float = 0.0,
                  inputs: tuple[str, ...] = INPUTS) -> Split:
     """Random split of the RVE keys (the test keys first, then the validation share of the

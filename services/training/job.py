@@ -1,6 +1,7 @@
 """The training job: database → split → fit → ONNX + card → models table (+ figures)."""
 from __future__ import annotations
 
+import logging
 import os
 import time
 from pathlib import Path
@@ -13,9 +14,11 @@ from grainheat.db.store import Store
 from grainheat.services.rve.protocol import CODE_VERSION
 
 from ..contracts.card import ValidityRegion, load_card, probe_inputs, write_card
-from .dataset import INPUTS, r_squared, rmse, split_by_rve
+from .dataset import INPUTS, finite_rows, r_squared, rmse, split_by_rve
 from .figures import plot_all
 from .onnx_predictor import onnx_predictor
+
+log = logging.getLogger("grainheat.train")
 
 
 def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
@@ -36,6 +39,10 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
         raise ValueError(f"the inputs must start with (porosity, f), got {list(inputs)}")
     data = dataset(store, "rot90", descriptors=len(inputs) > 2,
                    homogenization=homogenization)
+    data, dropped = finite_rows(data, inputs)
+    if dropped:
+        log.warning("left out %d RVE(s) whose inputs are not finite (no load in the window): "
+                    "%s", len(dropped), ", ".join(k[:12] for k in dropped))
     if len(data["key"]) < 10:
         raise ValueError(f"the database holds {len(data['key']) // 2} RVEs; training needs at "
                          "least 5")
@@ -74,6 +81,11 @@ def run_training(store: Store, out: Path, seed: int = 0, epochs: int = 5000,
         "validity": {**region.to_json(), "box_min": box_min.tolist(),
                      "box_max": box_max.tolist(), "columns": list(inputs)},
         "homogenization": homogenization,
+        # the stress inputs are elastic forces, s_n δ with s_n ∝ E (Eq. 7): ln p is learned at
+        # this material's E; a packing of another E has another ln p at the same geometry
+        "material": {"young_modulus": store.material_young_modulus(),
+                     "conductivity": store.material_conductivity()},
+        "left_out_rves": dropped,
         "dataset_sha256": dataset_hash(data),
         "database": str(store.path),
         "split": {"seed": seed, "validation_fraction": validation, "test_fraction": test,

@@ -379,3 +379,19 @@ def test_material_from_a_file_and_flags_over_it(tmp_path, capsys, shifted):
     material.write_text("conductivty = 1.1\n")
     assert main(["homogenize", str(path), "--material", str(material)]) == 2
     assert "conductivty" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("comment", ["# units: mm", "# units = mm", "# units mm"])
+def test_a_units_comment_in_any_usual_form_converts(tmp_path, comment):
+    path = tmp_path / "p.csv"
+    path.write_text(f"{comment}\nx,y,r\n1,2,0.5\n4,2,0.5\n")
+    packing = read_packing(path)
+    np.testing.assert_allclose(packing.radius, [5e-4, 5e-4])
+
+
+@pytest.mark.parametrize("comment", ["# units:", "# box: 0 1 0", "# units = mm cm"])
+def test_a_units_or_box_comment_that_does_not_parse_is_refused_by_line(tmp_path, comment):
+    path = tmp_path / "p.csv"
+    path.write_text(f"x,y,r\n{comment}\n1,2,0.5\n")
+    with pytest.raises(PackingFileError, match="line 2"):
+        read_packing(path)

@@ -124,3 +124,16 @@ def test_inference_side_imports_no_torch():
     out = subprocess.run([sys.executable, "-c", "import json; " + code], capture_output=True,
                          text=True, check=True)
     assert json.loads(out.stdout) is False
+
+
+def test_rves_without_finite_inputs_are_left_out_with_their_twins():
+    from grainheat.services.training.dataset import finite_rows
+
+    data = _synthetic(10)
+    data["log_mean_stress"] = np.ones(20)
+    data["log_mean_stress"][[3, 13]] = np.nan  # RVE k3 and its twin: a window without load
+    data["kyy"][5] = np.inf  # a target that is not finite: RVE k5
+    kept, dropped = finite_rows(data, ("porosity", "f", "log_mean_stress"))
+    assert dropped == ["k3", "k5"]
+    assert len(kept["key"]) == 16 and not set(kept["key"]) & {"k3", "k5"}
+    assert finite_rows(_synthetic(10))[1] == []

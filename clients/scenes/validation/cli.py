@@ -353,7 +353,7 @@ def summary_text(r: dict) -> str:
         lines.append(f"  {run + ', at the output times':42s} "
                      f"{e['A']:6.2f} {e['B']:6.2f} {e['mean']:6.2f}")
     band = r.get("uncertainty")
-    if band:
+    if band and "band_percent" in band:
         b, inside = band["band_percent"], band["dem_inside_at_worst_time"]
         lines.append(f"  with ML, band of K ± σ (σ {band['sigma_percent_of_k']['kxx']:.1f} % of "
                      f"Kxx, {band['sigma_percent_of_k']['kyy']:.1f} % of Kyy)  "

@@ -270,6 +270,8 @@ def _band_text(r: dict) -> str:
     u = r.get("uncertainty")
     if not u:
         return "- The model gives no σ: no band."
+    if "band_percent" not in u:
+        return f"- No band of the surrogate's σ: {u.get('reason', 'unavailable')}."
     b, inside = u["band_percent"], u["dem_inside_at_worst_time"]
     return (f"- **The band of the surrogate's σ** (σ {u['sigma_percent_of_k']['kxx']:.1f} % of "
             f"Kxx, {u['sigma_percent_of_k']['kyy']:.1f} % of Kyy; {u['method']}): half-width "
@@ -312,7 +314,7 @@ def write_suite(out: Path, suite: dict, command: str) -> dict:
               "DEM inside the band at the worst time (A, B, mean)"]]
     for row in suite["suite"]:
         u = row.get("uncertainty")
-        if u:
+        if u and "band_percent" in u:
             inside = u["dem_inside_at_worst_time"]
             bands.append([f"`{row['packing']}`", "{:.1f}, {:.1f}".format(
                 u["sigma_percent_of_k"]["kxx"], u["sigma_percent_of_k"]["kyy"]),
@@ -414,16 +416,15 @@ def _database_text(res: dict | None) -> str:
     if not db:
         return ""
     x, y = db["kxx"], db["kyy"]
-    return (f"The surrogate reproduces its database: a quadratic fit of the {db['rves']} RVEs' "
-            f"K̃ in (η, f), evaluated at the sub-regions: the service's answer lies "
-            f"{x['service_vs_fit_percent']:+.1f} % (Kxx) and {y['service_vs_fit_percent']:+.1f} % "
-            f"(Kyy) from it, the sub-regions' own K {x['direct_vs_fit_percent']:+.1f} % and "
-            f"{y['direct_vs_fit_percent']:+.1f} %. So at the same (η, f) the database's RVEs "
-            "(500 disks, walls at 0.05 m/s while loose and at 5 mm/s from there on, with "
-            "unequal wall speeds, K̃ over the hull of "
-            "their considered contacts) conduct differently from this packing's squares: "
-            "(η, f) does not fix K̃ completely (the number and size of the contacts are left "
-            "out), and that, not the network's fit, is the with-ML run's extra error.")
+    return (f"What (η, f) alone would give: a quadratic fit of the {db['rves']} RVEs' K̃ "
+            f"(their hull rule) in (η, f), evaluated at the sub-regions, lies "
+            f"{-x['direct_vs_fit_percent']:+.1f} % (Kxx) and {-y['direct_vs_fit_percent']:+.1f} % "
+            f"(Kyy) from the sub-regions' own K, against "
+            f"{x['service_vs_fit_percent'] - x['direct_vs_fit_percent']:+.1f} % and "
+            f"{y['service_vs_fit_percent'] - y['direct_vs_fit_percent']:+.1f} % for the service's "
+            "answer: at the same (η, f) the RVEs conduct differently from this packing's squares "
+            "(the stress and the contacts per disk are left out), which the state-aware "
+            "inputs see.")
 
 
 def _signed(res: dict | None) -> str:

@@ -12,6 +12,7 @@ the RMS difference over the profile's cells, at each output time.
 """
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ from grainheat.clients.fvm.scene import (
     MicrostructureSpec,
     ProbeSpec,
     ProfileSpec,
+    SceneError,
     TimeSpec,
     load_scene,
 )
@@ -61,6 +63,7 @@ from .sampling import CellSampler, cell_of_disks, nearest_index
 from .wall_layer import WallLayer
 from .wall_layer import measure as measure_wall_layer
 
+log = logging.getLogger("grainheat.validate")
 BASE_SCENE = Path(__file__).resolve().parent.parent / "baseline_isotropic.toml"
 ROWS, COLUMNS = 2, 10
 OUTPUT_TIMES = (500.0, 1000.0, 2000.0, 5000.0)
@@ -582,9 +585,14 @@ def uncertainty_band(packing: Packing, reference: DemReference, ml_run: dict,
     series = {}
     for sign in (1.0, -1.0):
         k = answer.conductivity + sign * answer.sd * np.array([1.0, 1.0, 0.0])
-        run = run_fvm(packing, reference, ConductivitySpec(
-            provider="field", kxx=k[..., 0].tolist(), kyy=k[..., 1].tolist(),
-            kxy=answer.conductivity[..., 2].tolist()))
+        try:  # a σ as large as K (far outside the data) leaves no SPD tensor at K − σ
+            run = run_fvm(packing, reference, ConductivitySpec(
+                provider="field", kxx=k[..., 0].tolist(), kyy=k[..., 1].tolist(),
+                kxy=answer.conductivity[..., 2].tolist()))
+        except (ValueError, SceneError) as err:
+            log.warning("no σ band: the FVM at K %s σ is refused (%s)",
+                        "+" if sign > 0 else "−", err)
+            return {"method": "unavailable", "reason": str(err)}
         compare(packing, reference, run)
         arrays = run["arrays"]
         series[sign] = {key: np.interp(times, arrays["compared_times"], arrays["sampled"][key])
@@ -724,6 +732,12 @@ def run_validation(packing: Packing, model: Path, settings: ValidationSettings |
     heat, probes = reference.heat, reference.probes
     spec = packing.spec
     walls = laps.walls
+    trained_e = (answer.card.get("material") or {}).get("young_modulus")
+    if trained_e and abs(trained_e / spec.material.young_modulus - 1) > 1e-9:
+        log.warning("the surrogate learned the stress at E = %.4g Pa, the packing's material "
+                    "has E = %.4g Pa: its ln p is off by ln(E ratio) = %+.3f at the same "
+                    "geometry", trained_e, spec.material.young_modulus,
+                    np.log(spec.material.young_modulus / trained_e))
 
     # 5. the comparison
     result_runs: dict[str, dict] = {}

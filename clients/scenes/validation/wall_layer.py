@@ -90,9 +90,9 @@ class WallLayer:
     def conductance(self) -> float | list[float]:
         """h_wall = 1/R_wall, W/(m²K), a list along the wall with "columns"; a column (or
         the wall) with R ≤ 0 gets HELD, a fixed temperature in effect (the continuum's own
-        layer already resists as much as the network's there)."""
+        layer already resists as much as the network's there), and no h exceeds it."""
         r = np.asarray(self.column_layer if self.rule == "columns" else self.resistance)
-        h = np.where(r > 0, 1.0 / np.where(r > 0, r, 1.0), HELD)
+        h = np.where(r > 0, np.minimum(1.0 / np.where(r > 0, r, 1.0), HELD), HELD)
         return h.tolist() if h.ndim else float(h)
 
     def summary(self) -> dict:
