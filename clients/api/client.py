@@ -34,15 +34,50 @@ RETRYABLE = (httpx.ConnectError, httpx.ReadError, httpx.RemoteProtocolError,
              httpx.ConnectTimeout)
 
 
+CONNECT_RETRIES = 2  # a refused connection: tried 3 times in ~0.3 s, then ServiceUnreachable
+
+
+class ServiceUnreachable(ConnectionError):
+    """No service answers at the URL (refused, no route, no such host): a dead or never
+    started server, named with its URL, after a brief retry only."""
+
+    def __init__(self, url: str, reason: str):
+        super().__init__(f"no grainheat service at {url} ({reason}); start one with "
+                         "`grainheat serve` or give the right URL (GRAINHEAT_URL)")
+        self.url = url
+
+
+def _stop(retries: int):
+    """Stop after ``retries`` + 1 tries, or after CONNECT_RETRIES + 1 when the connection
+    itself is refused: a dead server does not come back in the seconds a retry waits (a
+    starting one is waited for by its launcher's readiness check), while a connection lost
+    mid-request or a 503 (the model being swapped) is worth the longer retry."""
+    longest = stop_after_attempt(retries + 1)
+    refused = stop_after_attempt(min(retries, CONNECT_RETRIES) + 1)
+
+    def stop(state) -> bool:
+        failed = state.outcome is not None and state.outcome.failed
+        if failed and isinstance(state.outcome.exception(), httpx.ConnectError):
+            return refused(state)
+        return longest(state)
+
+    return stop
+
+
 def _retry_policy(retries: int, backoff: float) -> dict:
     """Retry connection failures and 503s (the service is starting or swapping its model),
-    waiting backoff · 2^k s before try k + 1; after the last try, the last response is returned
-    or the last error raised (tenacity)."""
-    return {"stop": stop_after_attempt(retries + 1),
+    waiting backoff · 2^k s before try k + 1; a refused connection only briefly (:func:`_stop`);
+    after the last try, the last response is returned or the last error raised (tenacity)."""
+    return {"stop": _stop(retries),
             "wait": wait_exponential(multiplier=backoff),
             "retry": (retry_if_exception_type(RETRYABLE)
                       | retry_if_result(lambda response: response.status_code == 503)),
             "retry_error_callback": lambda state: state.outcome.result()}
+
+
+def _reason(err: Exception) -> str:
+    text = str(err).strip()
+    return text.split("] ")[-1] if text else type(err).__name__
 
 
 class ApiError(RuntimeError):
@@ -142,7 +177,10 @@ class ConductivityClient:
 
     def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
         retrying = Retrying(**_retry_policy(self.retries, self.backoff))
-        return retrying(self.http.request, method, url, **kwargs)
+        try:
+            return retrying(self.http.request, method, url, **kwargs)
+        except httpx.ConnectError as err:
+            raise ServiceUnreachable(str(self.http.base_url), _reason(err)) from None
 
     def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE,
                      stress=None, coordination=None) -> Answer:
@@ -195,7 +233,10 @@ class AsyncConductivityClient:
 
     async def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
         retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff))
-        return await retrying(self.http.request, method, url, **kwargs)
+        try:
+            return await retrying(self.http.request, method, url, **kwargs)
+        except httpx.ConnectError as err:
+            raise ServiceUnreachable(str(self.http.base_url), _reason(err)) from None
 
     async def conductivity(self, porosity, fabric, k, outside: str = DEFAULT_MODE,
                            stress=None, coordination=None) -> Answer:
