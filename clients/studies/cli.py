@@ -16,11 +16,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     s = study.add_parser("representativeness",
                          help="volumetric K and rose diagrams versus particles per RVE")
     s.add_argument("--particles", type=int, nargs="+",
-                   default=[100, 200, 300, 500, 750, 1000, 1500])
+                   default=[100, 200, 300, 500, 750, 1000, 1500],
+                   help="the RVE sizes N, disks per RVE")
     s.add_argument("--max-particles", type=int, default=MAX_PARTICLES,
                    help=f"refuse more disks than this (default {MAX_PARTICLES})")
     s.add_argument("--seeds", type=int, default=10, help="seeds per N (default 10)")
-    s.add_argument("--porosity", type=float, default=0.13)
+    s.add_argument("--porosity", type=float, default=0.13,
+                   help="the target porosity of every RVE (method §3: 13 %%)")
     s.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     s.add_argument("--out", type=Path, default=Path("docs/figures"),
                    help="folder for representativeness.{json,md} and the figures")

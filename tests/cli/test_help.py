@@ -12,8 +12,7 @@ from grainheat.clients.cli import build_parser
 
 # flags whose help is still to be written in a module another change holds (clients/studies);
 # remove an entry when its help is there: the test then checks it like every other flag
-PENDING = {("grainheat study representativeness", "--particles"),
-           ("grainheat study representativeness", "--porosity")}
+PENDING: set[tuple[str, str]] = set()  # (command, flag) pairs waiting for their help
 # Sphinx/RST roles and literals, and paths into the source tree
 MARKUP = re.compile(r"``|:(class|func|mod|data|meth|attr):|\.\. \w+::")
 SOURCE_PATH = re.compile(r"\b(services|clients|db)/[\w/]*\.py\b")
