@@ -14,16 +14,21 @@ def maximum_principle(scene: Scene, diagonal: bool, fields) -> dict:
     stays within [min, max] of the initial temperature and the boundary ones (T̄ of a
     temperature side, and T∞ of a convective side, which enters the scheme as a T̄ behind a
     larger resistance: a positive diagonal term and its source, no new coupling), for any
-    SPD K. Only implicit Euler at a fixed step with diagonal K (an M-matrix) guarantees it
-    (``guaranteed``); BDF2, Crank–Nicolson, the error controller and K_xy do not, and they
-    are checked all the same (the stress campaign in docs/benchmarks.md). The controller's
-    answer may leave the bounds by its own local error: ``within_tolerance`` says whether
-    the excursion is within ``time.tolerance``. ``fields``: what the run recorded (probes
-    and mean at every step, the fields at the output times and at the end)."""
+    SPD K. A value that varies along a side or in time counts with its min and max over the
+    side and all times. Only implicit Euler at a fixed step with diagonal K (an M-matrix)
+    guarantees it (``guaranteed``); BDF2, Crank–Nicolson, the error controller and K_xy do
+    not, and they are checked all the same (the stress campaign in docs/benchmarks.md). The
+    controller's answer may leave the bounds by its own local error: ``within_tolerance``
+    says whether the excursion is within ``time.tolerance``. ``fields``: what the run
+    recorded (probes and mean at every step, the fields at the output times and at the
+    end)."""
     sides = scene.boundary.values()
-    if any(b.kind == "flux" and b.value != 0 for b in sides):
+    if any(b.kind == "flux" and b.value_range() != (0, 0) for b in sides):
         return {"checked": False, "why": "a flux side adds heat (no maximum principle)"}
-    fixed = [b.value for b in sides if b.kind in ("temperature", "convective")]
+    # a value along a side or in time: its min and max over the side and all times (linear
+    # in time between its entries, so the extremes are entries)
+    fixed = [v for b in sides if b.kind in ("temperature", "convective")
+             for v in b.value_range()]
     lo = min([scene.initial["temperature"], *fixed])
     hi = max([scene.initial["temperature"], *fixed])
     values = [np.asarray(f) for f in fields if np.size(f)]

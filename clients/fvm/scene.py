@@ -27,6 +27,8 @@ A scene file, all units SI (a full example: ``clients/scenes/baseline_isotropic.
                              $GRAINHEAT_URL; token from $GRAINHEAT_API_TOKEN), outside = …
     [boundary.bottom] kind = "temperature", value = 100.0     # or "flux" (W/m²), "insulated", or
     [boundary.top]    kind = "convective", value = 20.0, h = 25.0  # T∞ (K) behind h (W/(m²K))
+                      value = [20, 80] (along the side), {times = [0, 100], values = [20, 80]}
+                      (in time), or values = [[20, 20], [80, 40]] ([time][segment]): below
     [initial]   temperature = 0.0                  # K
     [time]      dt = 1.0, end = 5000.0, scheme = "euler"      # or "crank-nicolson", "bdf2"
     [output]    times = [500, 1000, 2000, 5000]    # maps, profiles and VTK at these times
@@ -51,6 +53,17 @@ a / (1/h + Δ/(2 K_nn)) (:mod:`.operators`). ``h`` is a number or a list along t
 into m equal segments, like sub-region columns, and each boundary cell takes the value of the
 segment that holds its centre (so 10 values on the 80-cell bottom give 8 cells each; on a
 uniform grid one value per boundary cell is one per cell).
+
+The ``value`` of a temperature, flux or convective side (T̄ in K, q̄ in W/m², T∞ in K) is a
+number, a list along the side (the segment rule of ``h``), or a time table ``{times = [...],
+values = [...]}``: ``times`` in s (≥ 0, strictly increasing), ``values`` one entry per time,
+each a number or a list along the side (all of one length), piecewise linear in time between
+the times and constant before the first and after the last (:class:`BoundaryTimeTable`). The
+entries are bounded as a constant value is (|T| ≤ ``TEMPERATURE_K``, |q| ≤ ``FLUX``). There
+are no expressions: a string is refused and nothing a user writes is evaluated; tabulate a
+function of time instead. The value enters only the right-hand side (nothing is
+re-factorized; :mod:`.solver`), and the maximum principle is checked against its min and max
+over the side and all times (:mod:`.maximum_principle`).
 
 ``grade`` (a table, or a list of them, at most one side per axis and not on an axis that
 grading_x or grading_y grades) puts a wall layer at a side, to resolve the √(αt) boundary
@@ -329,18 +342,56 @@ def check_url(url: str, name: str) -> None:
 SURFACE_CONDUCTANCE = 1e9  # W/(m²K): h above this is a fixed temperature (1/h ≪ any cell's)
 
 
+class BoundaryTimeTable(_Strict):
+    """A boundary value in time: ``values[k]`` at ``times[k]`` (s, ≥ 0, strictly
+    increasing), piecewise linear between them and constant before the first and after the
+    last; each entry a number or a list along the side (all lists of one length)."""
+
+    times: list[float] = Field(min_length=1, description="s, strictly increasing")
+    values: list[float] | list[list[float]] = Field(min_length=1,
+                                                    description="per time: a number or a "
+                                                                "list along the side")
+
+
 class BoundarySpec(_Strict):
     kind: Literal["temperature", "convective", "flux", "insulated"] = "insulated"
-    value: float = 0.0
+    value: float | list[float] | BoundaryTimeTable = Field(
+        0.0, description="K (T̄, T∞) or W/m²: a number, a list along the side, or "
+                         "{times, values} (linear in time)")
     h: float | list[float] | None = Field(None, description="convective: W/(m²K), a number "
                                                             "or a list along the side")
 
     @model_validator(mode="after")
     def _physical(self):
         limit = FLUX if self.kind == "flux" else TEMPERATURE_K
-        if abs(self.value) > limit:
-            raise ValueError(f"value: |{self.value:g}| is beyond {limit:g} "
-                             f"({'W/m²' if self.kind == 'flux' else 'K'})")
+        unit = "W/m²" if self.kind == "flux" else "K"
+        value = self.value
+        if isinstance(value, BoundaryTimeTable):
+            times, rows = value.times, value.values
+            if any(t < 0 for t in times):
+                raise ValueError(f"value.times: times are s from the start, ≥ 0, got {times}")
+            if any(b <= a for a, b in zip(times, times[1:])):
+                raise ValueError(f"value.times: must increase strictly, got {times}")
+            if len(rows) != len(times):
+                raise ValueError(f"value.values: one entry per time ({len(times)}), got "
+                                 f"{len(rows)}")
+            if isinstance(rows[0], list):
+                if any(not r for r in rows) or len({len(r) for r in rows}) > 1:
+                    raise ValueError("value.values: a table [time][segment] needs non-empty "
+                                     "rows of one length, got lengths "
+                                     f"{[len(r) for r in rows]}")
+            flat, name = [x for r in rows for x in (r if isinstance(r, list) else [r])], \
+                "value.values"
+        elif isinstance(value, list):
+            if not value:
+                raise ValueError("value: a number, a non-empty list along the side, or "
+                                 "{times, values}")
+            flat, name = value, "value"
+        else:
+            flat, name = [value], "value"
+        bad = [x for x in flat if abs(x) > limit]
+        if bad:
+            raise ValueError(f"{name}: |{bad[0]:g}| is beyond {limit:g} ({unit})")
         if self.kind != "convective":
             if self.h is not None:
                 raise ValueError(f"h: only a convective side has one (kind = {self.kind!r})")
@@ -349,6 +400,15 @@ class BoundarySpec(_Strict):
             raise ValueError("h: a convective side needs its surface conductance, W/(m²K)")
         _table(self.h, "h", 0.0, SURFACE_CONDUCTANCE)
         return self
+
+    def value_range(self) -> tuple[float, float]:
+        """min and max of the value over the side and all times (linear in time between
+        the table's entries, so its extremes are entries)."""
+        value = self.value
+        rows = value.values if isinstance(value, BoundaryTimeTable) else value
+        flat = [x for r in (rows if isinstance(rows, list) else [rows])
+                for x in (r if isinstance(r, list) else [r])]
+        return min(flat), max(flat)
 
 
 class TimeSpec(_Strict):
