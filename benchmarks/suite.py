@@ -5,7 +5,8 @@ pair in BENCHMARKS.md or docs/benchmarks.md, the entry's name), the module whose
 ``measure(**options) -> str`` makes that section's markdown, the figures a ``--write`` also
 puts in docs/figures, the external programs it runs beside grainheat (left out, and the
 section says so, where they are not installed) and the options of its smoke run: the same
-code at a size of seconds, which writes nothing in the repository.
+code at a size of seconds, which writes nothing in the repository. An entry may name other
+files (``also``) whose section of the same marker a ``--write`` fills with the same body.
 
     python benchmarks/suite.py --list                       # the entries
     python benchmarks/suite.py NAME --write                 # remake NAME's section (full size)
@@ -52,6 +53,7 @@ class Entry:
     smoke: dict[str, Any] = field(default_factory=dict)  # measure's options of the smoke run
     needs: tuple[str, ...] = ()  # external programs; without them their part is left out
     figures: tuple[str, ...] = ()  # files a --write puts in docs/figures (measure(figures=))
+    also: tuple[str, ...] = ()  # other files whose section of the same marker a --write fills
 
     @property
     def marker(self) -> str:
@@ -82,6 +84,8 @@ class Entry:
         body = self.measure()(**options)
         if write:
             replace_section(self.path, self.marker, body)
+            for other in self.also:
+                replace_section(ROOT / other, self.marker, body)
         return body
 
     def run_smoke(self) -> str:
@@ -122,6 +126,12 @@ ENTRIES: tuple[Entry, ...] = (
           "~12 min (five 13 500-disk packings, kept in out/validation_protocol)",
           {"particles": 100, "seeds": (1,), "speeds": (0.02, 0.05), "directory": None,
            "checks": False}),
+    Entry("lammps-packing", "lammps_packing", BENCHMARKS_MD,
+          "~3.5 min (3000 disks: LAMMPS ~2.5 min, grainheat's DEM on the same layout, "
+          "homogenize and validate on both)",
+          {"particles": 60, "ours": False, "directory": None, "extrapolate_steps": 0},
+          needs=(LMP,),
+          also=("docs/validation_peer.md",)),
     Entry("mutants", "mutants", BENCHMARKS_MD, "~10 min (41 mutants, each its tests)",
           {"dry": True}),
     Entry("rve-fast-approach", "rve_fast_approach", BENCHMARKS_MD,

@@ -395,3 +395,34 @@ def test_a_units_or_box_comment_that_does_not_parse_is_refused_by_line(tmp_path,
     path.write_text(f"x,y,r\n{comment}\n1,2,0.5\n")
     with pytest.raises(PackingFileError, match="line 2"):
         read_packing(path)
+
+
+@pytest.mark.skipif(__import__("shutil").which("lmp") is None,
+                    reason="LAMMPS (lmp) is not installed")
+def test_a_packing_lammps_itself_writes_is_read_with_its_walls(tmp_path):
+    """The peer recipe (benchmarks/peers/dem/lammps/in.validation_box) run by LAMMPS on 30
+    disks: its write_dump (ITEM: UNITS first, extra columns, 12 digits) is read in metres, the
+    box is the walls (change_box onto them), every wall carries disks, and the box porosity
+    is the one the box was sized for."""
+    from pathlib import Path
+
+    peer = Path(__file__).resolve().parents[2] / "benchmarks" / "peers" / "dem"
+    sys.path.insert(0, str(peer))
+    try:
+        from gen_validation_box import BOX_POROSITY, generate
+    finally:
+        sys.path.remove(str(peer))
+    scene = generate(30, 1, tmp_path, relax_steps=6000)
+    done = subprocess.run(["lmp", "-in", str(peer / "lammps" / "in.validation_box"), "-log",
+                           "none"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "DUMPED" in done.stdout, done.stdout[-2000:]
+    packing = read_packing(tmp_path / "packing.dump")
+    source = packing.provenance["source"]
+    assert (source["format"], source["units"], packing.n) == ("lammps-dump", "si", 30)
+    np.testing.assert_allclose(packing.walls, [0.0, scene["width_m"], 0.0, scene["height_m"]],
+                               rtol=0, atol=1e-9)
+    assert packing.box_porosity() == pytest.approx(BOX_POROSITY, abs=1e-9)
+    x, r, w = packing.position, packing.radius, packing.walls
+    gaps = np.column_stack([x[:, 0] - w[0], w[1] - x[:, 0], x[:, 1] - w[2], w[3] - x[:, 1]])
+    assert (gaps > 0).all() and (gaps < r[:, None]).any(axis=0).all()  # every wall pressed
+    assert len(packing.pairs) > 30

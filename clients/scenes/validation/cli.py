@@ -281,7 +281,7 @@ def _run_suite(settings, model: Path, db: Path) -> dict:
     return {"suite": rows, "worst_percent": worst("errors_percent"),
             "worst_percent_resolved": worst("errors_percent_resolved"),
             "worst_percent_at_output_times": worst("errors_percent_at_output_times"),
-            "model": str(model)}
+            "model": _relative(model)}
 
 
 SUITE_VIEWS = (("errors_percent", "max over all times"),
