@@ -91,6 +91,20 @@ def test_report_files_are_written(small_run):
     for name in ("packing", "conductivity", "dem_maps", "fvm_maps", "time", "profiles"):
         assert (report / "figures" / f"validation_{name}.png").stat().st_size > 10_000
     assert json.loads((report / "validation.json").read_text())["packing"]["particles"] == 400
+    # the packing and its DEM temperatures as VTK particles, read back with meshio
+    meshio = pytest.importorskip("meshio")
+    particles = meshio.read(report / "validation_particles.vtu")
+    assert len(particles.points) == 400
+    active = particles.point_data["active"] > 0
+    for t in ("500", "1000", "2000", "5000"):
+        field = particles.point_data[f"temperature_{t}s_K"][active]
+        # heated from 0 K by a wall at 100 K: within the bounds, up to the controlled
+        # steps' error (3e-4 K a step), and the DEM reports the same mean at 5000 s
+        assert field.min() > -1e-3 and field.max() < 100.0 + 1e-3
+    mean = json.loads((report / "validation.json").read_text())["dem"]["mean_temperature_k"]
+    area = particles.point_data["radius_m"][active] ** 2
+    last = particles.point_data["temperature_5000s_K"][active]
+    assert np.sum(area * last) / np.sum(area) == pytest.approx(mean["5000"], abs=1e-6)
 
 
 def test_the_stored_packing_reruns_to_the_same_answer(small_run):

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from grainheat.services.cli_common import jsonable
+from grainheat.services.rve.vtk import write_particles
 
 from .scene import OUTPUT_TIMES, TEMPERATURE_SCALE, ReportArrays
 
@@ -246,11 +247,17 @@ def write_report(out: Path, result: dict, arrays: ReportArrays, packing) -> dict
         "profiles": figure_profiles(figures / "validation_profiles.png", arrays.dem_fields,
                                     runs, grid, arrays.profiles),
     }
+    # the packing and its DEM temperatures for ParaView (every output time, K; a disk with no
+    # contact stays at 0 K and is flagged); not committed with docs/ (.gitignore): remade here
+    files["particles"] = write_particles(
+        Path(out) / "validation_particles.vtu", packing.position, packing.radius,
+        active=heat.active, **{f"temperature_{t:g}s_K": heat.snapshots[float(t)]
+                               for t in OUTPUT_TIMES})
     summary_path = Path(out) / "validation.json"
     summary_path.write_text(json.dumps(result, indent=1, default=jsonable) + "\n")
     md = Path(out) / "validation.md"
-    md.write_text(markdown(result, {k: Path(v).relative_to(out) for k, v in files.items()},
-                           out))
+    md.write_text(markdown(result, {k: Path(v).relative_to(out) for k, v in files.items()
+                                    if k != "particles"}, out))
     return {"report": str(md), "summary": str(summary_path),
             **{k: str(v) for k, v in files.items()}}
 
@@ -542,6 +549,10 @@ radius. Mean nominal porosity of the 20 sub-regions **{p['porosity']:.4f}** (box
 one core by `{prov.get('command', '')}`; file `{p.get('file', '')}`.{_mechanics_text(prov)}
 
 ![packing]({figs['packing']})
+
+The packing with its DEM temperatures at 500, 1000, 2000 and 5000 s, for ParaView:
+`validation_particles.vtu` beside this report (points with `radius_m`, `active` and
+`temperature_<t>s_K`; written by the same command, not kept in the repository).
 
 Denser and more vertically oriented (f < 0) near the lateral walls, looser and nearly
 isotropic in the middle: per column (bottom row / top row)
