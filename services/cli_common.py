@@ -81,9 +81,18 @@ class Report(dict):
 
 
 def check_out_folder(path, flag: str = "--out") -> None:
-    """A folder to write into must be a folder or not exist yet: refused before any work."""
-    if path is not None and Path(path).exists() and not Path(path).is_dir():
+    """A folder to write into must be a folder or not exist yet, and the nearest of its
+    parents that exists must be a folder too: refused before any work."""
+    if path is None:
+        return
+    path = Path(path)
+    if path.exists() and not path.is_dir():
         raise ValueError(f"{flag}: {path} is a file, not a folder")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{flag}: {parent} is a file, not a folder")
+            break
 
 
 def check_out_file(path, flag: str = "--out") -> None:

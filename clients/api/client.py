@@ -47,29 +47,31 @@ class ServiceUnreachable(ConnectionError):
         self.url = url
 
 
-def _stop(retries: int):
-    """Stop after ``retries`` + 1 tries, or after CONNECT_RETRIES + 1 when the connection
-    itself is refused: a dead server does not come back in the seconds a retry waits (a
-    starting one is waited for by its launcher's readiness check), while a connection lost
-    mid-request or a 503 (the model being swapped) is worth the longer retry."""
+def _stop(retries: int, wait_for_start: float):
+    """Stop after ``retries`` + 1 tries; when the connection itself is refused, after
+    CONNECT_RETRIES + 1 tries and once ``wait_for_start`` seconds have passed: a dead server
+    does not come back in the seconds a retry waits, so by default a refused connection fails
+    fast, and a caller that has just started a server says how long to wait for it; a
+    connection lost mid-request or a 503 (the model being swapped) is worth the longer retry."""
     longest = stop_after_attempt(retries + 1)
     refused = stop_after_attempt(min(retries, CONNECT_RETRIES) + 1)
 
     def stop(state) -> bool:
         failed = state.outcome is not None and state.outcome.failed
         if failed and isinstance(state.outcome.exception(), httpx.ConnectError):
-            return refused(state)
+            return refused(state) and state.seconds_since_start >= wait_for_start
         return longest(state)
 
     return stop
 
 
-def _retry_policy(retries: int, backoff: float) -> dict:
+def _retry_policy(retries: int, backoff: float, wait_for_start: float = 0.0) -> dict:
     """Retry connection failures and 503s (the service is starting or swapping its model),
-    waiting backoff · 2^k s before try k + 1; a refused connection only briefly (:func:`_stop`);
-    after the last try, the last response is returned or the last error raised (tenacity)."""
-    return {"stop": _stop(retries),
-            "wait": wait_exponential(multiplier=backoff),
+    waiting backoff · 2^k s (at most 2 s) before try k + 1; a refused connection only briefly,
+    or for ``wait_for_start`` s (:func:`_stop`); after the last try, the last response is
+    returned or the last error raised (tenacity)."""
+    return {"stop": _stop(retries, wait_for_start),
+            "wait": wait_exponential(multiplier=backoff, max=2.0),
             "retry": (retry_if_exception_type(RETRYABLE)
                       | retry_if_result(lambda response: response.status_code == 503)),
             "retry_error_callback": lambda state: state.outcome.result()}
@@ -161,10 +163,12 @@ class ConductivityClient:
     """Synchronous client. ``token``: the service's API token, if it has one."""
 
     def __init__(self, base_url: str, token: str | None = None, timeout: float = 30.0,
-                 retries: int = 4, backoff: float = 0.1, binary_from: int = 1000):
+                 retries: int = 4, backoff: float = 0.1, binary_from: int = 1000,
+                 wait_for_start: float = 0.0):
         headers = {"authorization": f"Bearer {token}"} if token else {}
         self.http = httpx.Client(base_url=base_url, headers=headers, timeout=timeout)
         self.retries, self.backoff, self.binary_from = retries, backoff, binary_from
+        self.wait_for_start = wait_for_start  # s a refused connection is retried for
 
     def close(self) -> None:
         self.http.close()
@@ -176,7 +180,7 @@ class ConductivityClient:
         self.close()
 
     def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
-        retrying = Retrying(**_retry_policy(self.retries, self.backoff))
+        retrying = Retrying(**_retry_policy(self.retries, self.backoff, self.wait_for_start))
         try:
             return retrying(self.http.request, method, url, **kwargs)
         except httpx.ConnectError as err:
@@ -217,10 +221,12 @@ class AsyncConductivityClient:
     """The same, with ``httpx.AsyncClient``."""
 
     def __init__(self, base_url: str, token: str | None = None, timeout: float = 30.0,
-                 retries: int = 4, backoff: float = 0.1, binary_from: int = 1000):
+                 retries: int = 4, backoff: float = 0.1, binary_from: int = 1000,
+                 wait_for_start: float = 0.0):
         headers = {"authorization": f"Bearer {token}"} if token else {}
         self.http = httpx.AsyncClient(base_url=base_url, headers=headers, timeout=timeout)
         self.retries, self.backoff, self.binary_from = retries, backoff, binary_from
+        self.wait_for_start = wait_for_start  # s a refused connection is retried for
 
     async def aclose(self) -> None:
         await self.http.aclose()
@@ -232,7 +238,7 @@ class AsyncConductivityClient:
         await self.aclose()
 
     async def _send(self, method: str, url: str, **kwargs) -> httpx.Response:
-        retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff))
+        retrying = AsyncRetrying(**_retry_policy(self.retries, self.backoff, self.wait_for_start))
         try:
             return await retrying(self.http.request, method, url, **kwargs)
         except httpx.ConnectError as err:

@@ -341,14 +341,16 @@ class HttpProvider:
     def conductivity(self, cells, porosity, fabric, k, stress=None, coordination=None):
         import httpx  # noqa: PLC0415 (the serve extra)
 
-        from grainheat.clients.api.client import ApiError  # noqa: PLC0415 (the serve extra: httpx)
+        from grainheat.clients.api.client import ApiError, ServiceUnreachable  # noqa: PLC0415 (the serve extra: httpx)
 
         fabric = np.asarray(fabric, dtype=float)
         arg, points = _surrogate_points(porosity, fabric, stress)
         try:
             answer = self.client.conductivity(porosity, arg, k, self.outside, stress=stress,
                                               coordination=coordination)
-        except httpx.HTTPError as err:  # unreachable or cut off, after the client's retries
+        except ServiceUnreachable as err:  # nothing listens there: the scene's URL is wrong
+            raise ValueError(f"conductivity.url: {err}") from None
+        except httpx.HTTPError as err:  # cut off, after the client's retries
             raise ValueError(f"conductivity.url: cannot query the inference service "
                              f"({type(err).__name__}: {err})") from None
         except ApiError as err:

@@ -47,7 +47,7 @@ def test_the_async_client_names_the_dead_server_too():
         asyncio.run(ask())
 
 
-def test_a_scene_through_a_dead_service_fails_in_one_line_without_a_traceback(tmp_path):
+def test_a_scene_through_a_dead_service_names_its_url_in_one_line(tmp_path):
     scene = tmp_path / "s.toml"
     scene.write_text(f"""
 [domain]
@@ -77,7 +77,7 @@ value = 100.0
     started = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "fvm", "run",
                           str(scene)], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 1, out.stderr
-    assert "no grainheat service at http://127.0.0.1:" in out.stderr
+    assert out.returncode == 2, out.stderr  # the scene's URL: bad input, named
+    assert "conductivity.url: no grainheat service at http://127.0.0.1:" in out.stderr
     assert "Traceback" not in out.stderr
     assert time.perf_counter() - started < 60  # a hang guard, not a speed claim

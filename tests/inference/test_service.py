@@ -231,7 +231,9 @@ def test_client_retries_until_the_server_is_up():
     starter = threading.Thread(target=start_later)
     starter.start()
     try:
-        with ConductivityClient(url, retries=8, backoff=0.1) as client:
+        # a server being started: the caller says how long to wait (by default a refused
+        # connection fails fast: tests/inference/test_dead_server.py)
+        with ConductivityClient(url, retries=8, backoff=0.1, wait_for_start=60.0) as client:
             answer = client.conductivity([0.13], [0.0], 100.0)
         assert answer.conductivity.shape == (1, 3)
     finally:
