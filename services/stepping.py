@@ -53,17 +53,22 @@ class AdaptiveResult:
 
 
 def integrate_adaptive(factor: Callable[[float], Solver], capacity: np.ndarray,
-                       source: np.ndarray, temperature: np.ndarray, t_end: float,
+                       source: np.ndarray | Callable[[float], np.ndarray],
+                       temperature: np.ndarray, t_end: float,
                        tolerance: float, output_times=(), first_step: float | None = None,
                        max_step: float | None = None, steady_stop: bool = True,
-                       observe: Callable[[float, np.ndarray], None] | None = None
-                       ) -> AdaptiveResult:
+                       observe: Callable[[float, np.ndarray], None] | None = None,
+                       landings=(), settled: float = 0.0) -> AdaptiveResult:
     """Integrate from T(0) = ``temperature`` (K, [n]) to ``t_end`` (s).
 
     ``factor(h)`` returns a solver of (M + hA) x = rhs; ``capacity`` is diag(M) [n] and
-    ``source`` is b [n]. ``output_times`` (s, within [0, t_end]) are hit exactly and
-    returned with ``t_end``; ``observe(t, T)`` is called after every accepted step (T is a
-    view: copy what you keep).
+    ``source`` is b [n], or b(t) [n] (t in s) evaluated at each Euler solve's own end time
+    (the whole step at t + h, the half steps at t + h/2 and t + h: each accepted step takes in
+    h·b(t + h/2), exact for a b linear over the step). ``output_times`` (s, within
+    [0, t_end]) are hit exactly and returned with ``t_end``; steps also land on
+    ``landings`` (s: where b has kinks) without recording them; the steady-state stop waits
+    until ``settled`` (s: b changes no more after it). ``observe(t, T)`` is called after
+    every accepted step (T is a view: copy what you keep).
     """
     if not (tolerance > 0 and math.isfinite(tolerance)):
         raise ValueError(f"tolerance must be > 0 K, got {tolerance}")
@@ -76,6 +81,7 @@ def integrate_adaptive(factor: Callable[[float], Solver], capacity: np.ndarray,
     max_step = max_step or t_end
     cache: dict[float, Solver] = {}
     result = AdaptiveResult(times=wanted, states=np.zeros((wanted.size, temperature.size)))
+    b_at = source if callable(source) else (lambda t, b=source: b)
 
     def solver(h: float) -> Solver:
         if h not in cache:
@@ -83,24 +89,27 @@ def integrate_adaptive(factor: Callable[[float], Solver], capacity: np.ndarray,
             result.factorizations += 1
         return cache[h]
 
-    def euler(state: np.ndarray, h: float) -> np.ndarray:
+    def euler(state: np.ndarray, t_new: float, h: float) -> np.ndarray:
         result.solves += 1
-        return solver(h)(capacity * state + h * source)
+        return solver(h)(capacity * state + h * b_at(t_new))
 
+    marks = np.unique(np.concatenate([wanted, np.asarray(landings, dtype=float)]))
     t, state = 0.0, np.array(temperature, dtype=float)
-    out = 0
+    out = mark = 0
     while out < wanted.size and wanted[out] <= 0.0:
         result.states[out] = state
         out += 1
+    while marks[mark] <= 0.0:
+        mark += 1
     rung = 0  # h = h0·2^rung
     top = int(math.floor(math.log2(max_step / h0))) if max_step >= h0 else 0
     while out < wanted.size:
         h = min(h0 * 2.0**rung, max_step)
-        landing = t + h >= wanted[out] - 1e-12 * max(1.0, wanted[out])
+        landing = t + h >= marks[mark] - 1e-12 * max(1.0, marks[mark])
         if landing:
-            h = wanted[out] - t
-        whole = euler(state, h)
-        half = euler(euler(state, 0.5 * h), 0.5 * h)
+            h = marks[mark] - t
+        whole = euler(state, t + h, h)
+        half = euler(euler(state, t + 0.5 * h, 0.5 * h), t + h, 0.5 * h)
         error = float(np.max(np.abs(half - whole)))
         if error > tolerance:
             if h < 1e-12 * t_end:
@@ -121,7 +130,10 @@ def integrate_adaptive(factor: Callable[[float], Solver], capacity: np.ndarray,
         while out < wanted.size and wanted[out] <= t + 1e-12 * max(1.0, t):
             result.states[out] = state
             out += 1
-        if steady_stop and out < wanted.size and rate * (t_end - t) < tolerance:
+        while mark < marks.size - 1 and marks[mark] <= t + 1e-12 * max(1.0, t):
+            mark += 1
+        if (steady_stop and out < wanted.size and t >= settled
+                and rate * (t_end - t) < tolerance):
             result.stopped_at = float(t)
             result.states[out:] = state
             break

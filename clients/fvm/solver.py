@@ -17,7 +17,6 @@ whose compiled loop takes one b).
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -291,7 +290,7 @@ class TransientSolver:
         t0, factoring = time.perf_counter(), stats.time_factorization
         if self.operator.varies_in_time:
             start, operator = self.time, self.operator
-            result = _adaptive_in_time(
+            result = stepping.integrate_adaptive(
                 factor, self.capacity,
                 lambda t: operator.source_at(start + t) + self.volume_source,
                 self.temperature, duration, tolerance, output_times, first_step=first_step,
@@ -366,89 +365,6 @@ class TransientSolver:
         """Volume-weighted mean temperature, K."""
         v = self.grid.volumes
         return float(v @ self.temperature / v.sum())
-
-
-def _adaptive_in_time(factor, capacity: np.ndarray, source, temperature: np.ndarray,
-                      t_end: float, tolerance: float, output_times=(),
-                      first_step: float | None = None, steady_stop: bool = True,
-                      settled: float = 0.0, landings=(), observe=None
-                      ) -> stepping.AdaptiveResult:
-    """:func:`grainheat.services.stepping.integrate_adaptive` — the same extrapolated
-    implicit Euler, error test, ladder of steps and output landing — with ``source(t)`` (b,
-    [n], t in s from now) evaluated at each Euler solve's own end time: the whole step at
-    t + h, the half steps at t + h/2 and t + h (so each accepted step takes in h·b(t + h/2),
-    the midpoint rule, exact for a b linear over the step). Steps land on ``landings`` (s
-    from now: the kinks of the boundary tables) as on the output times, without recording
-    them, and the steady-state stop waits until the boundary has ``settled`` (s from now:
-    no value changes after it)."""
-    if not (tolerance > 0 and math.isfinite(tolerance)):
-        raise ValueError(f"tolerance must be > 0 K, got {tolerance}")
-    if not (t_end > 0 and math.isfinite(t_end)):
-        raise ValueError(f"t_end must be > 0 s, got {t_end}")
-    wanted = np.unique(np.append(np.asarray(output_times, dtype=float), t_end))
-    if wanted[0] < 0 or wanted[-1] > t_end:
-        raise ValueError(f"output times must lie in [0, {t_end}] s")
-    h0 = first_step or t_end * 1e-4
-    cache: dict = {}
-    result = stepping.AdaptiveResult(times=wanted,
-                                     states=np.zeros((wanted.size, temperature.size)))
-
-    def euler(state: np.ndarray, t_new: float, h: float) -> np.ndarray:
-        if h not in cache:
-            cache[h] = factor(h)
-            result.factorizations += 1
-        result.solves += 1
-        return cache[h](capacity * state + h * source(t_new))
-
-    marks = np.unique(np.concatenate([wanted, np.asarray(landings, dtype=float)]))
-    t, state = 0.0, np.array(temperature, dtype=float)
-    out = mark = 0
-    while out < wanted.size and wanted[out] <= 0.0:
-        result.states[out] = state
-        out += 1
-    while marks[mark] <= 0.0:
-        mark += 1
-    rung = 0  # h = h0·2^rung
-    top = int(math.floor(math.log2(t_end / h0))) if t_end >= h0 else 0
-    while out < wanted.size:
-        h = min(h0 * 2.0**rung, t_end)
-        landing = t + h >= marks[mark] - 1e-12 * max(1.0, marks[mark])
-        if landing:
-            h = marks[mark] - t
-        whole = euler(state, t + h, h)
-        half = euler(euler(state, t + 0.5 * h, 0.5 * h), t + h, 0.5 * h)
-        error = float(np.max(np.abs(half - whole)))
-        if error > tolerance:
-            if h < 1e-12 * t_end:
-                raise RuntimeError(f"the step fell below {h:.3g} s at t = {t:.6g} s: the "
-                                   f"tolerance {tolerance} K cannot be met")
-            result.rejected += 1
-            shrink = max(0.25, 0.9 * math.sqrt(tolerance / error))
-            rung = int(math.floor(math.log2(h * shrink / h0)))
-            continue
-        new = 2.0 * half - whole
-        rate = float(np.max(np.abs(new - state))) / h
-        t = marks[mark] if landing else t + h
-        state = new
-        result.steps += 1
-        result.step_times.append(t)
-        if observe is not None:
-            observe(t, state)
-        while out < wanted.size and wanted[out] <= t + 1e-12 * max(1.0, t):
-            result.states[out] = state
-            out += 1
-        while mark < marks.size - 1 and marks[mark] <= t + 1e-12 * max(1.0, t):
-            mark += 1
-        if (steady_stop and out < wanted.size and t >= settled
-                and rate * (t_end - t) < tolerance):
-            result.stopped_at = float(t)
-            result.states[out:] = state
-            break
-        if not landing:
-            factor_ = 4.0 if error == 0 else min(4.0, max(0.25,
-                                                          0.9 * math.sqrt(tolerance / error)))
-            rung = min(rung + int(math.floor(math.log2(factor_))), top)
-    return result
 
 
 def _load_march(lower, upper, inv_diag) -> None:
