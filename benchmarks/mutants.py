@@ -134,10 +134,8 @@ MUTANTS = [
            "x = point.astype(np.float32)",
            ("tests/inference/test_surrogate.py",), "clamp does not clamp"),
     Mutant("surrogate", "services/inference/kernels.py",
-           "            if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:\n"
-           "                ok = False\n                break\n        inside[i] = ok",
-           "            if normal[e, 0] * eta + normal[e, 1] * fi > offset[e]:\n"
-           "                ok = False\n                break\n        inside[i] = ok",
+           "        if normal[e, 0] * eta + normal[e, 1] * f < offset[e]:",
+           "        if normal[e, 0] * eta + normal[e, 1] * f > offset[e]:",
            ("tests/inference/test_surrogate.py",), "hot-path hull test inverted"),
     Mutant("service", "services/inference/route.py",
            "                        commas += chunk.count(b\",\")",

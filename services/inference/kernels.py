@@ -7,6 +7,15 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def in_hull(eta: float, f: float, normal: np.ndarray, offset: np.ndarray) -> bool:
+    """The hull test n·(η, f) ≥ c over every edge (ValidityRegion.half_planes)."""
+    for e in range(offset.size):
+        if normal[e, 0] * eta + normal[e, 1] * f < offset[e]:
+            return False
+    return True
+
+
 @numba.njit(cache=True, nogil=True)
 def pack_inputs(porosity: np.ndarray, f: np.ndarray, normal: np.ndarray, offset: np.ndarray,
                 x: np.ndarray, inside: np.ndarray) -> int:
@@ -17,11 +26,7 @@ def pack_inputs(porosity: np.ndarray, f: np.ndarray, normal: np.ndarray, offset:
         eta, fi = porosity[i], f[i]
         x[i, 0] = eta
         x[i, 1] = fi
-        ok = True
-        for e in range(offset.size):
-            if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:
-                ok = False
-                break
+        ok = in_hull(eta, fi, normal, offset)
         inside[i] = ok
         if not ok:
             outside += 1
@@ -56,11 +61,7 @@ def pack_state(porosity: np.ndarray, f: np.ndarray, cos2: np.ndarray, sin2: np.n
         eta, fi = porosity[i], f[i]
         x[i, 0] = eta
         x[i, 1] = fi
-        ok = True
-        for e in range(offset.size):
-            if normal[e, 0] * eta + normal[e, 1] * fi < offset[e]:
-                ok = False
-                break
+        ok = in_hull(eta, fi, normal, offset)
         for j in range(2, d):
             code = codes[j]
             if code == STRESS_ANISOTROPY:
