@@ -2,7 +2,6 @@
 (a number, per sub-region, or a file's array), passed by the onnx and http providers and
 interpolated in an evolution like the stress; a model that needs it and a scene without it is
 a scene error naming ``microstructure.coordination``."""
-import shutil
 
 import numpy as np
 import pytest
@@ -19,39 +18,13 @@ from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.fvm.operators import BoundaryCondition as BC
 from grainheat.clients.fvm.scene import SceneError, load_scene, microstructure_of
 from grainheat.clients.fvm.simulation import _events, run_scene
-from grainheat.services.contracts.card import card_path
 from grainheat.services.inference.surrogate import Surrogate
+from tests.fvm.state_scene import SCENE, state_scene
 from tests.inference.conftest import running_server
 from tests.inference.state_model import WITH_Z, write_state_model
 
 pytest.importorskip("onnx")
 
-SCENE = """
-[domain]
-lx = 1.0
-ly = 0.5
-
-[grid]
-nx = 4
-ny = 2
-
-[material]
-conductivity = 40.0
-
-{micro}
-
-[conductivity]
-provider = "onnx"
-model = "state.onnx"
-
-[boundary.bottom]
-kind = "temperature"
-value = 100.0
-
-[time]
-dt = 1.0
-end = 5.0
-"""
 UNIFORM = """[microstructure]
 kind = "{kind}"
 porosity = {porosity}
@@ -70,11 +43,7 @@ def state(tmp_path_factory):
 
 
 def _scene(tmp_path, state, micro: str):
-    shutil.copy(state, tmp_path / "state.onnx")
-    shutil.copy(card_path(state), card_path(tmp_path / "state.onnx"))
-    path = tmp_path / "scene.toml"
-    path.write_text(SCENE.format(micro=micro))
-    return load_scene(path)
+    return state_scene(tmp_path, state, micro)
 
 
 def _uniform(coordination: str, kind: str = "uniform", porosity: str = "0.14") -> str:

@@ -14,43 +14,20 @@ from grainheat.clients.fvm.coupling import (
 )
 from grainheat.clients.fvm.grid import Grid
 from grainheat.clients.fvm.operators import BoundaryCondition as BC
-from grainheat.clients.fvm.scene import SceneError, load_scene, microstructure_of
+from grainheat.clients.fvm.scene import SceneError, microstructure_of
 from grainheat.clients.fvm.simulation import run_scene
 from grainheat.services.inference.surrogate import Surrogate
+from tests.fvm.state_scene import state_scene
 from tests.inference.conftest import running_server
 from tests.inference.state_model import write_state_model
 
 pytest.importorskip("onnx")
 
-SCENE = """
-[domain]
-lx = 1.0
-ly = 0.5
-
-[grid]
-nx = 4
-ny = 2
-
-[material]
-conductivity = 40.0
-
-[microstructure]
+MICRO = """[microstructure]
 kind = "{kind}"
 porosity = {porosity}
 fabric = 0.02
 {stress}
-
-[conductivity]
-provider = "onnx"
-model = "state.onnx"
-
-[boundary.bottom]
-kind = "temperature"
-value = 100.0
-
-[time]
-dt = 1.0
-end = 5.0
 """
 STRESS = [2.0e5, 1.5e5, 1.0e4]
 TABLE = [[[2.0e5, 1.5e5, 0.0], [1.0e5, 1.0e5, 2.0e4]], [[3.0e5, 2.0e5, 0.0], STRESS]]
@@ -62,15 +39,8 @@ def state(tmp_path_factory):
 
 
 def _scene(tmp_path, state, stress: str, kind: str = "uniform", porosity: str = "0.14"):
-    import shutil
-
-    from grainheat.services.contracts.card import card_path
-
-    shutil.copy(state, tmp_path / "state.onnx")
-    shutil.copy(card_path(state), card_path(tmp_path / "state.onnx"))
-    path = tmp_path / "scene.toml"
-    path.write_text(SCENE.format(kind=kind, porosity=porosity, stress=stress))
-    return load_scene(path)
+    return state_scene(tmp_path, state, MICRO.format(kind=kind, porosity=porosity,
+                                                     stress=stress))
 
 
 def test_a_scene_gives_its_stress_to_the_onnx_provider(tmp_path, state):
