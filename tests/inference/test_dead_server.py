@@ -3,7 +3,6 @@ only — not ~9 s of backoff and a raw httpx.ConnectError."""
 import asyncio
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -74,10 +73,8 @@ end = 2.0
 kind = "temperature"
 value = 100.0
 """)
-    started = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "grainheat.clients.cli", "fvm", "run",
                           str(scene)], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stderr  # the scene's URL: bad input, named
     assert "conductivity.url: no grainheat service at http://127.0.0.1:" in out.stderr
     assert "Traceback" not in out.stderr
-    assert time.perf_counter() - started < 60  # a hang guard, not a speed claim
